@@ -70,13 +70,19 @@ def plant_damping_ratio(u: Rfsea) -> float:
 FIG8A_FREQ_HZ = np.geomspace(0.1, 100.0, 3000)
 
 
-def fig8a_impedance_parting_hz(u: Rfsea, ctrl, *, llcl_hz: float, vector: bool = False,
+def fig8a_impedance_parting_hz(u: Rfsea, ctrl, *, llcl_hz: float, reading: str = "normalised",
                                with_delay: bool = True) -> float:
     """Fig. 8a's impedance parting of ``ctrl`` (TABLE I on the identification model of eq. 11, 0.1-100 Hz,
-    the LLCL's 1.5 ms delay unless ``with_delay=False``); see :func:`synth.nesm.transfer.impedance_parting_hz`."""
+    the LLCL's 1.5 ms delay unless ``with_delay=False``). ``reading``: ``"normalised"`` (the difference of
+    the two K_s-normalised amplitudes reaches 0.1), ``"relative"`` (10 % of ``|Z_s|``) or ``"vector"``
+    (complex difference, 10 % of ``|Z_s|``); see :func:`synth.nesm.transfer.impedance_parting_hz`."""
+    if reading not in ("normalised", "relative", "vector"):
+        raise ParameterError(f"Fig. 8a impedance parting: unknown reading {reading!r}")
     delay = loop_delay_s(llcl_hz=llcl_hz) if with_delay else 0.0
     t = table_i(identification_unit(u), ctrl, FIG8A_FREQ_HZ, loop_delay_s=delay)
-    return impedance_parting_hz(FIG8A_FREQ_HZ, t.impedance_spring, t.impedance_output, vector=vector)
+    k_s = u.k_s if reading == "normalised" else None
+    return impedance_parting_hz(FIG8A_FREQ_HZ, t.impedance_spring, t.impedance_output, k_s=k_s,
+                                vector=reading == "vector")
 
 
 CALIBRATION_SCALE = {"step_overshoot_pct": 1.0, "chirp_error_10hz_pct": 1.0, "chirp_lag_10hz_deg": 2.0,
@@ -85,7 +91,7 @@ CALIBRATION_SCALE = {"step_overshoot_pct": 1.0, "chirp_error_10hz_pct": 1.0, "ch
 
 def calibrate_pole_pattern(u: Rfsea, targets: dict, start, *, llcl_hz: float, hlcl_hz: float,
                            transport_periods: float, metrics=None, zeta_min: float | None = None,
-                           bands: dict | None = None) -> tuple[np.ndarray, ModelMetrics]:
+                           bands: dict | None = None, parting_reading: str = "normalised") -> tuple[np.ndarray, ModelMetrics]:
     """Nelder-Mead on the pattern ``(zeta1, f1_hz, zeta2, f2_hz)`` to the targets (any of
     ``step_overshoot_pct, chirp_error_10hz_pct, chirp_lag_10hz_deg, impedance_2hz_db`` and
     ``impedance_10pct_hz``, Fig. 8a's parting by :func:`fig8a_impedance_parting_hz`), on
@@ -94,7 +100,8 @@ def calibrate_pole_pattern(u: Rfsea, targets: dict, start, *, llcl_hz: float, hl
     by default the damping of the open-loop spring / reflected-inertia mode of eq. 11
     (:func:`plant_damping_ratio`): the controller must not make that mode ring more than the bare
     actuator does. ``bands`` (same keys, optional): a target then costs only what it misses by beyond
-    its band (a dead zone), so the search asks how close the others can come while those stay inside."""
+    its band (a dead zone), so the search asks how close the others can come while those stay inside.
+    ``parting_reading``: the reading of the parting target (the fifth round used ``"relative"``)."""
     if zeta_min is None:
         zeta_min = plant_damping_ratio(u)
     model_metrics = simulated_metrics if metrics is None else metrics
@@ -106,7 +113,8 @@ def calibrate_pole_pattern(u: Rfsea, targets: dict, start, *, llcl_hz: float, hl
         try:
             m = model_metrics(u, x, llcl_hz=llcl_hz, hlcl_hz=hlcl_hz, transport_periods=transport_periods)._asdict()
             if "impedance_10pct_hz" in targets:
-                m["impedance_10pct_hz"] = fig8a_impedance_parting_hz(u, place_2p2z(u, pole_pattern(*x)), llcl_hz=llcl_hz)
+                m["impedance_10pct_hz"] = fig8a_impedance_parting_hz(u, place_2p2z(u, pole_pattern(*x)), llcl_hz=llcl_hz,
+                                                                     reading=parting_reading)
         except ParameterError:
             return 1e9
         miss = {k: max(0.0, abs(m[k] - v) - bands.get(k, 0.0)) / CALIBRATION_SCALE[k] for k, v in targets.items()}

@@ -108,18 +108,28 @@ def first_crossing(x, y, level: float) -> float:
     return float(x[k - 1] + (level - y[k - 1]) * (x[k] - x[k - 1]) / (y[k] - y[k - 1]))
 
 
-def parting_frequency_hz(freq_hz, a, b, *, fraction: float = 0.1) -> float:
-    """Lowest frequency where ``| |b| - |a| | / |a|`` reaches ``fraction`` (linear interpolation);
-    NaN if it never does on the grid (sec. III-A: "deviation ... lower than 10 % up to 21.4 Hz")."""
-    return first_crossing(freq_hz, np.abs(np.abs(b) - np.abs(a)) / np.abs(a), fraction)
+def parting_frequency_hz(freq_hz, a, b, *, fraction: float = 0.1, scale: float | None = None) -> float:
+    """Lowest frequency where ``| |b| - |a| | / scale`` reaches ``fraction`` (linear interpolation); NaN if it
+    never does on the grid. ``scale`` is the normalisation the two amplitude plots share (1 for ``tau / tau_d``,
+    K_s for the impedances, "normalized to the spring stiffness", sec. III-A), so the 10 % is of that unit;
+    ``None`` takes ``|a|``, the spring curve itself (the relative reading)."""
+    ref = np.abs(a) if scale is None else float(scale)
+    return first_crossing(freq_hz, np.abs(np.abs(b) - np.abs(a)) / ref, fraction)
 
 
-def impedance_parting_hz(freq_hz, z_spring, z_output, *, vector: bool = False, fraction: float = 0.1) -> float:
-    """Fig. 8a's impedance parting: above the band where ``Z_s`` and ``Z_o`` agree best, the lowest frequency
-    where they differ by ``fraction`` of ``|Z_s|`` ("the difference between the two amplitude plots is lower
-    than 10 % under 22.2 Hz", sec. III-A). ``vector=False`` takes the difference of the amplitudes,
-    ``| |Z_o| - |Z_s| |``; ``vector=True`` the complex difference ``|Z_o - Z_s|`` (a reading that also
-    counts the phase, which the amplitude plots do not show)."""
+def impedance_parting_hz(freq_hz, z_spring, z_output, *, k_s: float | None = None, vector: bool = False,
+                         fraction: float = 0.1) -> float:
+    """Fig. 8a's impedance parting ("the difference between the two amplitude plots is lower than 10 % under
+    22.2 Hz", sec. III-A).
+
+    ``k_s`` given: the normalised reading, ``| |Z_o| - |Z_s| | / K_s``, the difference of the two curves as
+    plotted (both normalised by K_s), from the bottom of the grid (:func:`parting_frequency_hz`).
+    ``k_s=None``: relative to ``|Z_s|``, taken above the band where the curves agree best, because at low
+    frequency the rotor term G_oq is more than 10 % of the small closed-loop ``|Z_s|``; ``vector=True`` then
+    takes the complex difference ``|Z_o - Z_s|`` (a reading that also counts the phase, which the amplitude
+    plots do not show)."""
+    if k_s is not None:
+        return parting_frequency_hz(freq_hz, z_spring, z_output, fraction=fraction, scale=k_s)
     f, a, b = (np.asarray(x) for x in (freq_hz, z_spring, z_output))
     dev = (np.abs(b - a) if vector else np.abs(np.abs(b) - np.abs(a))) / np.abs(a)
     lo = int(np.argmin(dev))

@@ -210,14 +210,37 @@ def test_impedance_parting_reads_amplitudes_or_the_complex_difference():
     z_s, z_o = np.ones_like(f, dtype=complex), 1.0 + 1j * x
     assert impedance_parting_hz(f, z_s, z_o) == pytest.approx(10.0 * 0.21**0.25, rel=1e-4)
     assert impedance_parting_hz(f, z_s, z_o, vector=True) == pytest.approx(10.0 * 0.1**0.5, rel=1e-4)
+    # normalised by K_s = 2: | |Z_o| - |Z_s| | / K_s = (sqrt(1 + x^2) - 1) / 2 reaches 0.1 at x^2 = 1.2^2 - 1 = 0.44
+    assert impedance_parting_hz(f, z_s, z_o, k_s=2.0) == pytest.approx(10.0 * 0.44**0.25, rel=1e-4)
+
+
+def test_tracking_parting_in_the_normalised_reading_is_where_t_times_the_rotor_term_reaches_10_pct():
+    # identification model: tau_o / tau_d = (1 + N I_M w^2 / K_s) T, T = C P / (1 + C P) with P of eq. 11, so the
+    # amplitudes differ by |T| N I_M w^2 / K_s (10 % of tau_d when it reaches 0.1)
+    import scipy.optimize as spo
+
+    u = identification_unit(UNITS["eF/E"])
+    ctrl = place_2p2z(u, pole_pattern(0.0702, 7.7311, 0.7302, 30.9225))
+    p = identification_plant(u)
+
+    def dev(f):
+        s = 2j * np.pi * f
+        cp = ctrl(s) * p(s)
+        return abs(cp / (1 + cp)) * u.n * u.i_m * (2 * np.pi * f) ** 2 / u.k_s - 0.1
+
+    f = np.geomspace(1.0, 100.0, 20000)
+    t = table_i(u, ctrl, f)
+    got = parting_frequency_hz(f, t.tracking_spring, t.tracking_output, scale=1.0)
+    assert got == pytest.approx(spo.brentq(dev, 10.0, 30.0, xtol=1e-9), rel=1e-4)
 
 
 @pytest.mark.parametrize("pattern", [(0.0702, 7.7311, 0.7302, 30.9225), (0.0702, 7.62, 0.574, 31.1)])
-@pytest.mark.parametrize("vector", [False, True])
-def test_fig8a_impedance_parting_is_where_the_hand_derived_ratio_reaches_10_pct(pattern, vector):
+@pytest.mark.parametrize("reading", ["normalised", "relative", "vector"])
+def test_fig8a_impedance_parting_is_where_the_hand_derived_ratio_reaches_10_pct(pattern, reading):
     """Fig. 8a's impedance parting from TABLE I equals the crossing of the hand-derived
     Z_o / Z_s = (N + 1) [I_M s (1 + C) + B_F + I_M B_F s^2 / K_s] / [N I_M s + (N + 1) B_F] (C with the loop
-    delay), found by root search on that expression alone."""
+    delay), found by root search on that expression alone; the normalised reading also takes the hand-derived
+    Z_s = -K_s (N + 1) s [N I_M s + (N + 1) B_F] / [N^2 I_M s^2 + (N + 1)^2 B_F s + K_s + K_s (N + 1) C]."""
     import scipy.optimize as spo
 
     from synth.nesm.controller import loop_delay_s
@@ -231,11 +254,15 @@ def test_fig8a_impedance_parting_is_where_the_hand_derived_ratio_reaches_10_pct(
         s = 2j * np.pi * f
         c = ctrl(s) * np.exp(-s * delay)
         r = (n + 1) * (i_m * s * (1 + c) + b_f + i_m * b_f * s**2 / k_s) / (n * i_m * s + (n + 1) * b_f)
-        return (abs(r - 1) if vector else abs(abs(r) - 1)) - 0.1
+        if reading == "normalised":
+            z_s = -k_s * (n + 1) * s * (n * i_m * s + (n + 1) * b_f) / (
+                n**2 * i_m * s**2 + (n + 1) ** 2 * b_f * s + k_s + k_s * (n + 1) * c)
+            return abs(z_s) / k_s * abs(abs(r) - 1) - 0.1
+        return (abs(r - 1) if reading == "vector" else abs(abs(r) - 1)) - 0.1
 
     fine = np.geomspace(0.1, 100.0, 200001)
     d = np.array([dev(fi) for fi in fine[::100]])
-    lo = int(np.argmin(d))
+    lo = 0 if reading == "normalised" else int(np.argmin(d))
     k = lo + int(np.flatnonzero(d[lo:] >= 0)[0])
     want = spo.brentq(dev, fine[::100][k - 1], fine[::100][k], xtol=1e-9)
-    assert fig8a_impedance_parting_hz(u, ctrl, llcl_hz=1000.0, vector=vector) == pytest.approx(want, rel=2e-3)
+    assert fig8a_impedance_parting_hz(u, ctrl, llcl_hz=1000.0, reading=reading) == pytest.approx(want, rel=2e-3)

@@ -18,36 +18,26 @@ def findings(ch: dict, fig9: pd.DataFrame, model_facts: dict) -> pd.DataFrame:
     i_m_paper = 0.1 * model_facts["spring_stiffness_n_m_per_rad"] / (model_facts["gear_ratio"] * (2 * np.pi * 21.4) ** 2)
     add("Spring and output torque-tracking amplitudes part by 10 % at 21.4 Hz (Fig. 8a)",
         abs(ch["tracking_10pct_hz"] - 21.4) <= 2.14,
-        f"identification model: {ch['tracking_10pct_hz']:.1f} Hz, where N I_M w^2 / K_s = 0.1 whatever the controller "
-        f"(TABLE I: tau_o / tau = 1 + N I_M w^2 / K_s); datasheet I_M = {model_facts['i_m_kg_m2'] * 1e6:.2f}e-6 kg m^2 "
-        f"(rotor + wave generator), the paper's 21.4 Hz implies {i_m_paper * 1e6:.2f}e-6; full lumped model (chosen I_S): "
-        f"{model_facts['tracking_10pct_hz_full_model']:.1f} Hz")
+        f"identification model: | |tau_o / tau_d| - |tau / tau_d| | reaches 0.1 (10 % of the reference) at "
+        f"{ch['tracking_10pct_hz']:.1f} Hz, where |T| N I_M w^2 / K_s = 0.1 (TABLE I: tau_o / tau = 1 + N I_M w^2 / K_s). "
+        f"Read as 10 % of the spring curve the parting is {ch['tracking_10pct_hz_relative']:.1f} Hz, where "
+        f"N I_M w^2 / K_s = 0.1 whatever the controller; datasheet I_M = {model_facts['i_m_kg_m2'] * 1e6:.2f}e-6 kg m^2 "
+        f"(rotor + wave generator), the paper's 21.4 Hz would imply {i_m_paper * 1e6:.2f}e-6 in that reading. Full "
+        f"lumped model (chosen I_S): {model_facts['tracking_10pct_hz_full_model']:.1f} Hz")
     add("Spring and output impedance amplitudes differ by < 10 % under 22.2 Hz (Fig. 8a)",
-        abs(ch["impedance_10pct_hz"] - 22.2) <= 2.22 and model_facts["impedance_agree_from_hz"] < 0.5,
-        f"they part (| |Z_o| - |Z_s| | = 10 % of |Z_s|, above the band where they agree best) at "
-        f"{ch['impedance_10pct_hz']:.1f} Hz; unlike the tracking parting this one depends on the closed loop "
-        f"(identification model, from eq. 3 and TABLE I: Z_o / Z_s = (N + 1) [I_M s (1 + C) + B_F + I_M B_F s^2 / K_s] / "
-        f"[N I_M s + (N + 1) B_F], so above 1 Hz |Z_o / Z_s| is about (N + 1) / N |1 + C|), so it follows the calibrated "
-        f"controller, not the datasheet I_M: a parting at 22.2 Hz needs |1 + C| of about 1.1 N / (N + 1) = "
-        f"{1.1 * model_facts['gear_ratio'] / (model_facts['gear_ratio'] + 1):.3f} there; the model's loop (C with its "
-        f"1.5 ms delay) has {model_facts['one_plus_c_at_22_2hz']:.3f} (|C| {model_facts['c_at_22_2hz']:.3f} at "
-        f"{model_facts['c_phase_at_22_2hz_deg']:.0f} deg; {model_facts['c_needed_at_22_2hz']:.3f} would be needed at that phase). "
-        f"Other readings do not reach 22.2 Hz either: the complex difference |Z_o - Z_s| (phase counted) parts at "
-        f"{model_facts['impedance_10pct_hz_vector']:.1f} Hz, C(s) without the loop delay at "
-        f"{model_facts['impedance_10pct_hz_no_delay']:.1f} Hz, the full lumped model at "
-        f"{model_facts['impedance_10pct_hz_full_model']:.1f} Hz. As a fifth calibration target the parting enters its "
-        "10 % band only with the step overshoot, the 10 Hz error and lag and the 2 Hz impedance at the edges of theirs, "
-        "and the recordings of that loop then miss three of them (docs/nesm.md, fifth round): the controller stays "
-        "calibrated on the four, the parting a prediction that misses. Lag the hardware adds inside the loop does not close "
-        "it either (docs/nesm.md, sixth round, measured once, not recomputed here): with the driver's current loop as slow "
-        "as the 4221 winding's L/R corner (177 Hz), a filter on the spring torque or one or two more LLCL periods, and C "
-        "re-placed on the same four targets, the parting came out at 28.9-31.8 Hz or not at all, because the four targets "
-        "fix the whole loop C_loop P and above 1 Hz the parting reads (N + 1) / N |1 + C_loop|; Fig. 8a with C alone "
-        "(that lag left out) then parts higher, 38.8-52.3 Hz. Identifying eq. 11 through the simulated hardware returns "
-        "the datasheet I_M and B_F within 3 %. They agree within 10 % only from "
-        f"{model_facts['impedance_agree_from_hz']:.2f} Hz: below it the ratio tends to 1 + I_M c0 / B_F (c0 = lim s C(s), "
-        "the integrator), the rotor inertia (N + 1) I_M, felt at the output but not by the spring (G_oq of eq. 3), "
-        "being over 10 % of the small closed-loop spring impedance")
+        abs(ch["impedance_10pct_hz"] - 22.2) <= 2.22,
+        f"the two curves as Fig. 8a plots them, both normalised by K_s, differ by 0.1 (10 % of the spring stiffness) "
+        f"first at {ch['impedance_10pct_hz']:.1f} Hz, and by less at every frequency below (identification model, C "
+        f"with the 1 kHz loop's 1.5 ms delay; at 22.2 Hz |Z_s| / K_s = {model_facts['impedance_spring_at_22_2hz']:.2f}, "
+        f"difference {model_facts['impedance_difference_at_22_2hz']:.3f}). Nothing was fitted to it: the controller is "
+        "the one calibrated on the step, chirp and 2 Hz impedance. Readings that miss: 10 % of |Z_s| itself, "
+        f"{ch['impedance_10pct_hz_relative']:.1f} Hz (above 1 Hz |Z_o / Z_s| is about (N + 1) / N |1 + C|, "
+        f"{model_facts['one_plus_c_at_22_2hz']:.3f} at 22.2 Hz), and in that reading the curves already differ by more than "
+        f"10 % below {model_facts['impedance_relative_agree_from_hz']:.2f} Hz, where Z_o - Z_s is about the rotor "
+        "term (N + 1) I_M w^2 (G_oq of eq. 3, felt at the output, not by the spring), which contradicts 'under 22.2 Hz'; "
+        f"the complex difference over |Z_s|, {model_facts['impedance_10pct_hz_vector']:.1f} Hz; C(s) without the loop delay, "
+        f"{model_facts['impedance_10pct_hz_no_delay']:.1f} Hz; the full lumped model, "
+        f"{model_facts['impedance_10pct_hz_full_model']:.1f} Hz (docs/nesm.md, seventh round)")
     add("Step overshoot about 10.3 % (Fig. 8b)", abs(ch["step_overshoot_pct"] - 10.3) <= 3,
         f"{ch['step_overshoot_pct']:.1f} % (trial average over +-2-5 N m; the pole pattern was calibrated on it, so "
         "this is not a prediction)")

@@ -84,7 +84,9 @@ def model_curves(joint: str = "eF/E") -> tuple[pd.DataFrame, dict]:
         (impedances normalised by K_s), ``tracking_measured_db, tracking_measured_deg`` (spring
         torque to the HLCL command).
     facts : dict
-        ``tracking_10pct_hz``, ``impedance_10pct_hz`` (identification model) and ``*_full_model``,
+        ``tracking_10pct_hz``, ``impedance_10pct_hz`` (identification model, the difference of the two
+        amplitudes reaching 10 % of the plot's normalisation) and ``*_full_model``, ``*_relative`` (10 % of
+        the spring curve), ``impedance_10pct_hz_vector`` and ``impedance_10pct_hz_no_delay``,
         ``current_saturation_1nm_hz``, ``impedance_2hz_model_db`` (TABLE I spring impedance of the
         simulated 1 kHz loop at 2 Hz, normalised), and the unit's ``gear_ratio``, ``spring_stiffness_n_m_per_rad``, ``i_m_kg_m2``.
     """
@@ -93,9 +95,9 @@ def model_curves(joint: str = "eF/E") -> tuple[pd.DataFrame, dict]:
     ctrl = controller_for(u)
     f = FIG8A_FREQ_HZ
     delay = loop_delay_s(llcl_hz=rates["llcl_hz"])
-    frames, facts = [], {}
+    frames, facts, tables = [], {}, {}
     for name, unit in (("identification", identification_unit(u)), ("full", u)):
-        t = table_i(unit, ctrl, f, loop_delay_s=delay)
+        t = tables[name] = table_i(unit, ctrl, f, loop_delay_s=delay)
         hand = np.exp(-2j * np.pi * f * rates["hlcl_transport_periods"] / rates["hlcl_hz"])  # vs the logged command
         trk_d, imp_d = discrete_loop_response(unit, ctrl, f, llcl_hz=rates["llcl_hz"])
         frames.append(pd.DataFrame({"model": name, "freq_hz": f,
@@ -108,12 +110,18 @@ def model_curves(joint: str = "eF/E") -> tuple[pd.DataFrame, dict]:
                                     "tracking_measured_deg": np.degrees(np.angle(t.tracking_spring * hand)),
                                     "tracking_measured_discrete_db": 20 * np.log10(np.abs(trk_d * hand))}))
         suffix = "" if name == "identification" else "_full_model"
-        facts[f"tracking_10pct_hz{suffix}"] = parting_frequency_hz(f, t.tracking_spring, t.tracking_output)
-        dev = np.abs(np.abs(t.impedance_output) - np.abs(t.impedance_spring)) / np.abs(t.impedance_spring)
-        facts[f"impedance_10pct_hz{suffix}"] = impedance_parting_hz(f, t.impedance_spring, t.impedance_output)
-        facts[f"impedance_agree_from_hz{suffix}"] = float(f[np.flatnonzero(dev < 0.1)[0]]) if np.any(dev < 0.1) else float("nan")
-    # other readings of the impedance parting (identification model): the complex difference, and C(s) without the delay
-    facts["impedance_10pct_hz_vector"] = fig8a_impedance_parting_hz(u, ctrl, llcl_hz=rates["llcl_hz"], vector=True)
+        # the 10 % of each plot's normalisation: tau_d for tracking, K_s for the impedances (sec. III-A)
+        facts[f"tracking_10pct_hz{suffix}"] = parting_frequency_hz(f, t.tracking_spring, t.tracking_output, scale=1.0)
+        facts[f"impedance_10pct_hz{suffix}"] = impedance_parting_hz(f, t.impedance_spring, t.impedance_output, k_s=u.k_s)
+    # the relative reading (10 % of the spring curve itself), identification model
+    t = tables["identification"]
+    facts["tracking_10pct_hz_relative"] = parting_frequency_hz(f, t.tracking_spring, t.tracking_output)
+    facts["impedance_10pct_hz_relative"] = impedance_parting_hz(f, t.impedance_spring, t.impedance_output)
+    dev = np.abs(np.abs(t.impedance_output) - np.abs(t.impedance_spring)) / np.abs(t.impedance_spring)
+    facts["impedance_relative_agree_from_hz"] = float(f[np.flatnonzero(dev < 0.1)[0]]) if np.any(dev < 0.1) else float("nan")
+    z_s, z_o = (np.interp(22.2, f, np.abs(z)) / u.k_s for z in (t.impedance_spring, t.impedance_output))
+    facts["impedance_spring_at_22_2hz"], facts["impedance_difference_at_22_2hz"] = float(z_s), float(z_o - z_s)
+    facts["impedance_10pct_hz_vector"] = fig8a_impedance_parting_hz(u, ctrl, llcl_hz=rates["llcl_hz"], reading="vector")
     facts["impedance_10pct_hz_no_delay"] = fig8a_impedance_parting_hz(u, ctrl, llcl_hz=rates["llcl_hz"], with_delay=False)
     # current of a 1 N m sine, output locked: the simulated loop (HLCL steps included) and the smooth sine
     f_i = np.geomspace(2.0, 80.0, 33)

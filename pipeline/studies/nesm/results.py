@@ -13,6 +13,8 @@ from stats.tables import compare_to_reference, mark_role
 REFERENCE_DIR = reference_dir("nesm")
 #: Quantities of characterisation.csv that the calibrated pole pattern was set on (continuous model).
 CALIBRATED = ("step_overshoot_pct", "chirp_error_10hz_pct", "chirp_lag_10hz_deg", "impedance_2hz_db")
+#: Quantities whose note (the reading taken, and what the others give) is shown whether they agree or not.
+READINGS = ("tracking_10pct_hz", "impedance_10pct_hz")
 UNITS = {"tracking_10pct_hz": "Hz", "impedance_10pct_hz": "Hz", "step_overshoot_pct": "%", "step_rise_time_s": "s",
          "chirp_error_10hz_pct": "%", "chirp_lag_10hz_deg": "deg", "chirp_min_gain_db_below_10hz": "dB",
          "chirp_model_max_deviation_db": "dB", "impedance_2hz_db": "dB", "impedance_max_deviation_pct": "%", "impedance_2hz_model_db": "dB", "impedance_2hz_welch_db": "dB",
@@ -71,21 +73,19 @@ def characterisation_table(values: dict) -> pd.DataFrame:
 
 
 def miss_notes(table: pd.DataFrame) -> dict:
-    """Why a characterisation quantity misses, from the other rows of the table (findings.csv has more)."""
+    """Why a characterisation quantity misses, or (:data:`READINGS`) which reading it takes, from the other rows
+    of the table (findings.csv has more)."""
     v = table.set_index("quantity").value
     get = lambda q: float(v.get(q, float("nan")))  # noqa: E731
     return {
         "impedance_2hz_db": f"TABLE I of the simulated loop {get('impedance_2hz_model_db'):.1f} dB: the calibration cannot go "
                             "lower with the step, chirp and damping bound held; the rest is the gravity compensation's lag",
-        "impedance_10pct_hz": "depends on the closed loop (the tracking parting does not): |Z_o / Z_s| is about (N + 1) / N |1 + C| "
-                              "above 1 Hz, so it follows the calibrated controller; 22.2 Hz needs |1 + C| of about 1.09 there; "
-                              f"without the rotor term G_oq the curves would part at the tracking parting, {get('tracking_10pct_hz'):.1f} Hz; "
-                              f"read as a complex difference {get('impedance_10pct_hz_vector'):.1f} Hz, without the loop delay "
-                              f"{get('impedance_10pct_hz_no_delay'):.1f} Hz; as a fifth calibration target it gets in only with the step "
-                              "and chirp numbers at their bounds, and that loop's recordings miss three (docs/nesm.md); hardware lag inside the "
-                              "loop (the driver's current loop down to the 4221 winding's L/R corner, 177 Hz, a spring-torque filter, "
-                              "one or two more LLCL periods) does not close it once C is re-placed on the same four targets, which fix "
-                              "the whole loop: measured once at 28.9-31.8 Hz or no parting (sixth round, docs/nesm.md, not recomputed here)",
+        "impedance_10pct_hz": "the difference of the two K_s-normalised amplitudes (identification model, C with the loop "
+                              f"delay); read as 10 % of |Z_s| it is {get('impedance_10pct_hz_relative'):.1f} Hz, as a complex "
+                              f"difference {get('impedance_10pct_hz_vector'):.1f} Hz, without the loop delay "
+                              f"{get('impedance_10pct_hz_no_delay'):.1f} Hz (docs/nesm.md, seventh round)",
+        "tracking_10pct_hz": "the difference of the two amplitudes over tau_d (identification model); read as 10 % of the "
+                             f"spring curve {get('tracking_10pct_hz_relative'):.1f} Hz, where N I_M w^2 / K_s = 0.1 (datasheet I_M)",
         "impedance_max_deviation_pct": f"largest at {get('impedance_max_deviation_at_hz'):.2f} Hz: the lag of the gravity "
                                        "compensation, which TABLE I (tau_d = 0) leaves out",
         "parasitic_peak_near_2hz_n_m": "|Z(2 Hz)| times the chosen amplitude (protocol.toml), plus the gravity compensation's lag",
@@ -103,7 +103,7 @@ def compare_characterisation(table: pd.DataFrame) -> pd.DataFrame:
     reg = table[table.quantity.isin(ref.quantity)][["quantity", "value"]]
     cmp = compare_to_reference(reg, ref, keys=["quantity"], value="value")
     notes = miss_notes(table)
-    miss = ~cmp.agree.astype(bool) & cmp.quantity.isin(notes)
+    miss = (~cmp.agree.astype(bool) | cmp.quantity.isin(READINGS)) & cmp.quantity.isin(notes)
     cmp.loc[miss, "note"] = [notes[q] for q in cmp.quantity[miss]]
     return mark_role(cmp, cmp.quantity.isin(CALIBRATED).to_numpy(), "calibrated")
 
