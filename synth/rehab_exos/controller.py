@@ -54,6 +54,24 @@ def jtfc3(tau_d_des, tau_s, tau_s_dot, kp, kd):
     return -(1.0 + kp) * tau_d_des + kp * tau_s + kd * tau_s_dot
 
 
+def felt_motor_load(controller: str, kp: np.ndarray, joint: dict) -> dict[str, np.ndarray]:
+    """What each joint's torque loop leaves of the motor side at low frequency, as the user feels it at the link.
+
+    With ``tau^D = 0`` JTFC2 (eq. 35), JTFC3 (eq. 37) and J3's PD loop command ``u_f = kp tau_s + kd tau_s'``;
+    the motor equation (eq. 19, ``I_m theta_m'' + b_m theta_m' + f = u_f + tau_s``) then gives, below the
+    loop's bandwidth, ``tau_s = (I_m theta'' + b_m theta' + f) / (1 + kp)``: the motor's inertia, viscous loss
+    and Coulomb friction divided by ``1 + kp``. JTFC1 (eq. 31) feeds the filter's load and disturbance
+    estimates forward, which cancel them (its J3 is the PD loop). Returns ``inertia_kg_m2``,
+    ``viscous_n_m_s_per_rad`` and ``coulomb_n_m``, shape (4,).
+    """
+    share = 1.0 / (1.0 + np.asarray(kp, dtype=float))
+    if controller == "JTFC1":
+        share = share * np.array([0.0, 0.0, 1.0, 0.0])
+    return {"inertia_kg_m2": joint["motor_inertia_kg_m2"] * share,
+            "viscous_n_m_s_per_rad": joint["motor_viscous_n_m_s_per_rad"] * share,
+            "coulomb_n_m": joint["static_friction_n_m"] * share}
+
+
 @numba.njit(cache=True)
 def saturate(tau_m, theta_m_dot, gear_ratio, torque_constant, winding_resistance, supply_voltage, max_torque):
     """Eq. 22 at the joint output: ``N k_c (-V - N k_v w) / R < tau_m < N k_c (V - N k_v w) / R``

@@ -24,6 +24,7 @@ import numpy as np
 from scipy.signal import butter, lfilter
 
 from synth.anthropometry import de_leva_table, segment_parameters
+from synth.rehab_exos.dynamics import inverse_dynamics_path
 from synth.rehab_exos.params import read_param_table, section
 
 
@@ -163,6 +164,34 @@ def noise_levels() -> tuple[float, float]:
     """Constant motor-noise SD (N m) and signal-dependent fraction."""
     trk = section("human", "tracking")
     return trk["motor_noise_n_m"], trk["signal_noise_fraction"]
+
+
+def device_feedforward(q_int: np.ndarray, qd_int: np.ndarray, links, dt_s: float, *, alpha: float,
+                       motor_load: dict | None = None, friction_velocity_rad_s: float | np.ndarray = 1.0) -> np.ndarray:
+    """The part of the subject's feedforward that moves the exoskeleton along the intended path, shape (n, 4).
+
+    A subject who has used the device has learned the torque it takes to move it (an internal model of
+    novel dynamics, Shadmehr & Mussa-Ivaldi 1994), so the planned submovements are not only pushed by
+    the joint impedance against an unknown load. What the device needs from the user, below its torque
+    loops' bandwidth, is the links' dynamics along the path (eq. 16, gravity excluded: the device holds
+    its own weight) less the controller's dynamic compensation, the rows of J1, J2 and J4 scaled by
+    ``1 - alpha`` (eq. 26; ``alpha`` = 0 for JTFC2 and JTFC3) and J3's whole, plus what the loops leave of
+    the motor side (``motor_load``, :func:`synth.rehab_exos.controller.felt_motor_load`: inertia, viscous
+    loss and Coulomb friction ``tanh(theta' / friction_velocity)`` per joint). The learned fraction is
+    ``human.toml [internal_model] device_fraction``.
+    """
+    frac = section("human", "internal_model")["device_fraction"]
+    if frac == 0.0:
+        return np.zeros(q_int.shape)
+    rows = np.ones(4)
+    rows[[0, 1, 3]] = 1.0 - alpha
+    qdd = np.gradient(qd_int, dt_s, axis=0)
+    ff = rows[None] * inverse_dynamics_path(np.ascontiguousarray(q_int), np.ascontiguousarray(qd_int), qdd, links.mass,
+                                            links.com, links.inertia, links.upper_arm_m, links.forearm_m, 0.0)
+    if motor_load is not None:
+        ff = ff + (motor_load["inertia_kg_m2"] * qdd + motor_load["viscous_n_m_s_per_rad"] * qd_int
+                   + motor_load["coulomb_n_m"] * np.tanh(qd_int / friction_velocity_rad_s))
+    return frac * ff
 
 
 class ArmModel(NamedTuple):

@@ -26,9 +26,10 @@ import numpy as np
 import pandas as pd
 from pipeline.io.write import json_default
 
-from synth.rehab_exos.controller import CONTROLLERS
+from synth.rehab_exos.controller import CONTROLLERS, felt_motor_load
 from synth.rehab_exos.dynamics import inverse_kinematics, inverse_kinematics_swivel
-from synth.rehab_exos.human import arm_model, draw_subject, intended_handle, motor_noise, noise_levels, swivel_offset
+from synth.rehab_exos.human import (arm_model, device_feedforward, draw_subject, intended_handle, motor_noise, noise_levels,
+                                    swivel_offset)
 from synth.rehab_exos.params import JOINTS, read_param_table, section
 from synth.rehab_exos.system import ExoSystem, build_system, hand_user, joint_user, run_trial
 
@@ -177,15 +178,20 @@ def transparency_task(system: ExoSystem, subject: int, controller: str, speed: s
     qd_int = np.gradient(q_int, t, axis=0)
     n0, frac = noise_levels()
     arm = arm_model(subj, upper_arm_m=system.links.upper_arm_m, forearm_m=system.links.forearm_m)
+    alpha = system.alpha if controller == "JTFC1" else 0.0
+    device_ff = device_feedforward(q_int, qd_int, system.links, system.dt_s, alpha=alpha,
+                                   motor_load=felt_motor_load(controller, system.gains[controller][0], system.joint),
+                                   friction_velocity_rad_s=system.joint["friction_velocity_rad_s"])
     user = joint_user(q_int, qd_int, subj.k_h, subj.b_h, motor_noise(n, fs, rng), n0, frac, arm=arm,
-                      dt_s=system.dt_s, upper_arm_m=system.links.upper_arm_m, forearm_m=system.links.forearm_m)
+                      dt_s=system.dt_s, upper_arm_m=system.links.upper_arm_m, forearm_m=system.links.forearm_m,
+                      device_ff=device_ff)
     q0 = inverse_kinematics_swivel(target[:1], 0.0, **arm_lengths)[0]
     out = run_trial(system, controller, user, q0, rng)
     order = subject_order(seed, subject)
     sid = f"S{subject + 1:02d}"
     labels = {"repetition": rep, "phase": np.where(rep > 0, "circle", np.where(t < p["lead_in_s"], "lead_in", "lead_out"))}
     meta = _metadata(system, protocol="transparency", subject=sid, trial=f"{controller}_{speed}", condition=speed,
-                     controller=controller, seed=seed, key=key, alpha=system.alpha if controller == "JTFC1" else 0.0,
+                     controller=controller, seed=seed, key=key, alpha=alpha,
                      extra={"speed": speed, "speed_deg_s": speed_deg, "order": order,
                             "block": order.index(controller) + 1, "circle_centre_m": centre,
                             "circle_radius_m": p["diameter_m"] / 2})

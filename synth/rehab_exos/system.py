@@ -124,11 +124,14 @@ class UserInput(NamedTuple):
 
 
 def joint_user(q_int, qd_int, k_h, b_h, human_noise, noise0, noise_frac, *, arm=None, dt_s: float = 1e-3,
-               upper_arm_m: float = 0.0, forearm_m: float = 0.0, gravity: float = GRAVITY_M_S2) -> UserInput:
+               upper_arm_m: float = 0.0, forearm_m: float = 0.0, gravity: float = GRAVITY_M_S2,
+               device_ff=None) -> UserInput:
     """A transparency-protocol user: a joint impedance about ``q_int``, acting on the links directly
     or, with ``arm`` (:class:`synth.rehab_exos.human.ArmModel`), on the subject's own arm, which
     also carries the feedforward of its own dynamics along ``q_int`` (an internal model; Shadmehr &
-    Mussa-Ivaldi 1994) and reaches the links through the cuffs."""
+    Mussa-Ivaldi 1994) and reaches the links through the cuffs; ``device_ff`` (n, 4), the learned
+    torque that moves the device's links (:func:`synth.rehab_exos.human.device_feedforward`), is added
+    to that feedforward."""
     n = q_int.shape[0]
     z3 = np.zeros((n, 3))
     z4 = np.zeros(4)
@@ -138,6 +141,8 @@ def joint_user(q_int, qd_int, k_h, b_h, human_noise, noise0, noise_frac, *, arm=
         qdd_int = np.gradient(qd_int, dt_s, axis=0)
         ff = inverse_dynamics_path(np.ascontiguousarray(q_int), np.ascontiguousarray(qd_int), qdd_int, arm.mass,
                                    arm.com, arm.inertia, upper_arm_m, forearm_m, float(gravity))
+        if device_ff is not None:
+            ff = ff + device_ff
         arm_args = (True, arm.mass, arm.com, arm.inertia, ff, arm.arm_cuff_m, arm.k_arm, arm.b_arm, arm.k_grip,
                     arm.b_grip, np.asarray(arm.shoulder_offset_m, dtype=float))
     return UserInput(0, np.ascontiguousarray(q_int), np.ascontiguousarray(qd_int), np.asarray(k_h, float),

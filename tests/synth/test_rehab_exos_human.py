@@ -35,3 +35,27 @@ def test_minimum_jerk_step_analytic_values():
     out = minimum_jerk_steps(t, np.array([1.0]), np.array([[2.0], [6.0]]), 0.5)[:, 0]
     # s(1/4) = 10/64 - 15/256 + 6/1024 = 0.103515625; s(1/2) = 1/2 (the midpoint is the average)
     np.testing.assert_allclose(out, [2.0, 2.0, 2.0 + 4 * 0.103515625, 4.0, 6.0, 6.0], rtol=0, atol=1e-15)
+
+
+def test_device_feedforward_is_the_links_dynamics_less_the_compensation():
+    """Gravity is excluded (a held pose needs nothing); J1, J2, J4 scale by 1 - alpha, J3 not (eq. 26)."""
+    from synth.rehab_exos.dynamics import inverse_dynamics_path
+    from synth.rehab_exos.human import device_feedforward
+    from synth.rehab_exos.links import link_model
+    from synth.rehab_exos.params import section
+
+    links = link_model()
+    dt = 1e-3
+    t = np.arange(0.0, 2.0, dt)
+    q = np.column_stack([0.3 + 0.2 * np.sin(2 * t), 0.5 + 0.1 * np.cos(3 * t), 0.1 * np.sin(t), 1.2 + 0.3 * np.sin(4 * t)])
+    qd = np.gradient(q, dt, axis=0)
+    held = device_feedforward(np.repeat(q[:1], 50, axis=0), np.zeros((50, 4)), links, dt, alpha=0.0)
+    assert np.abs(held).max() < 1e-12
+    full = device_feedforward(q, qd, links, dt, alpha=0.0)
+    comp = device_feedforward(q, qd, links, dt, alpha=0.3)
+    np.testing.assert_allclose(comp[:, [0, 1, 3]], 0.7 * full[:, [0, 1, 3]], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(comp[:, 2], full[:, 2], rtol=1e-12, atol=1e-15)
+    frac = section("human", "internal_model")["device_fraction"]
+    ref = inverse_dynamics_path(q, qd, np.gradient(qd, dt, axis=0), links.mass, links.com, links.inertia,
+                                links.upper_arm_m, links.forearm_m, 0.0)
+    np.testing.assert_allclose(full, frac * ref, rtol=1e-12, atol=1e-12)

@@ -244,3 +244,27 @@ def test_logged_handle_position_is_the_kinematics_of_the_measured_link_angles():
     jac = handle_jacobian(out["theta"][0], MODEL.upper_arm_m, MODEL.forearm_m)
     assert np.linalg.norm(offset) > 1e-5  # tens of micrometres: the kinematic error at the handle
     np.testing.assert_allclose(offset, jac @ e, atol=0.1 * np.linalg.norm(jac @ e))
+
+
+def test_felt_motor_load_is_what_jtfc2_leaves_at_a_steady_speed():
+    # J4 driven at a constant 0.2 rad/s by a stiff user, no gravity, no noise: the torque the user feels at J4 is
+    # the motor's viscous loss and Coulomb friction over 1 + kp (eq. 35 with eq. 19), no link inertia at zero
+    # acceleration; JTFC1's filter cancels it (its share is zero at J1, J2, J4)
+    from synth.rehab_exos.controller import felt_motor_load
+
+    system = build_system()
+    quiet = system._replace(joint={**system.joint, "torque_noise_n_m": np.zeros(4), "kinematic_error_rad": np.zeros(4)})
+    n, speed = 3000, 0.2
+    t = np.arange(n) * quiet.dt_s
+    q0 = np.array([0.3, 0.5, 0.0, 1.0])
+    q_int = np.repeat(q0[None], n, axis=0)
+    qd_int = np.zeros((n, 4))
+    q_int[:, 3] += speed * t
+    qd_int[:, 3] = speed
+    user = joint_user(q_int, qd_int, np.full(4, 3000.0), np.full(4, 60.0), np.zeros((n, 4)), 0.0, 0.0)
+    out = run_trial(quiet, "JTFC2", user, q0, np.random.default_rng(0), gravity=0.0)
+    load = felt_motor_load("JTFC2", quiet.gains["JTFC2"][0], quiet.joint)
+    expected = load["viscous_n_m_s_per_rad"][3] * speed + load["coulomb_n_m"][3]
+    felt = out["tau_human"][n // 2:, 3].mean()
+    assert felt == pytest.approx(expected, rel=0.05)
+    assert np.all(felt_motor_load("JTFC1", quiet.gains["JTFC1"][0], quiet.joint)["coulomb_n_m"][[0, 1, 3]] == 0.0)
