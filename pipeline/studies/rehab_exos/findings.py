@@ -54,8 +54,8 @@ WHY = {
           "controller.toml), speed-independent like the paper's 0.57 / 0.63; the inertial part is under 0.2 N m "
           "(docs/rehab_exos.md). With the subject's learned feedforward (human.toml [internal_model]) J3 comes out "
           "about 0.01 N m (3-4 %) lower under JTFC1 than under JTFC3: J3's row of the feedforward is the same under "
-          "every controller, so the difference is the part of each loop's response at the submovements' 1-3 Hz that "
-          "the learned low-frequency model misses, and the simulated subjects' J3 torques vary so little between "
+          "every controller, so the difference is the part of each loop's response at 1-10 Hz (the submovements and "
+          "above) that the learned low-frequency model misses, and the simulated subjects' J3 torques vary so little between "
           "blocks (under 0.01 N m) that the paired test resolves it",
     "fig13": "the subject's internal model of the device (human.toml [internal_model]: the links' dynamics less "
              "eq. 26's compensation, and what each torque loop leaves of the motor, I_m, b_m and the friction over "
