@@ -32,9 +32,9 @@ from rehab_core.atomic import atomic_output, write_text_atomic
 
 from synth.elbow.controller import Modality, ModalityGains, impedance_gains_for_stiffness, minimum_jerk, modality_gains
 from synth.elbow.params import load_params, param_sources
-from synth.elbow.simulate import (FS_HZ, SUBSTEPS, TrialTruth, build_parameters, prior_feedforward_n_m,
-                                  repetition_reference, run_trial, simulate_trial, subject_from_seed,
-                                  subject_seed_sequence)
+from synth.elbow.simulate import (FS_HZ, I_LINK_J, I_LINK_VISC, SUBSTEPS, TrialSetup, TrialTruth, build_parameters,
+                                  prior_feedforward_n_m, repetition_reference, run_trial, simulate_trial,
+                                  subject_from_seed, subject_seed_sequence)
 
 PROTOCOLS = ("transparency", "torque_tracking", "impedance", "modalities")
 STUDY = "dalla_gasperina_2021_elbow"
@@ -210,11 +210,28 @@ def hand_pushes(rng: np.random.Generator, duration_s: float, *, protocol: dict, 
     return out
 
 
+def hand_on_link(setup: TrialSetup, *, protocol: dict) -> TrialSetup:
+    """The pushing hand's own mass and damping, added to the link it holds.
+
+    A hand that pushes a bar is coupled to it: its effective endpoint mass ``m`` and viscosity ``b``
+    (protocol.toml ``impedance.hand_*``) act at the contact radius ``r`` as an inertia ``m r^2`` and
+    a damper ``b r^2`` on the link, beside the push itself (a torque source, :func:`hand_pushes`).
+    Only the plant sees them: the controller's compensation (eq. 9) knows the bare link.
+    """
+    r = float(protocol["impedance.hand_contact_radius_m"])
+    inertia = float(protocol["impedance.hand_mass_kg"]) * r * r
+    damping = float(protocol["impedance.hand_damping_n_s_per_m"]) * r * r
+    p = setup.p.copy()
+    p[I_LINK_J] += inertia
+    p[I_LINK_VISC] += damping
+    return TrialSetup(p, {**setup.description, "hand": {"inertia_kg_m2": inertia, "damping_n_m_s_per_rad": damping}})
+
+
 def _task_impedance(args):
     out_dir, seed, ks, k = args
     pr, c = load_params("protocol"), load_params("controller")
     gains = impedance_gains_for_stiffness(ks, alpha=float(c["compensation.alpha"]))
-    setup = build_parameters(gains=gains, subject=None)
+    setup = hand_on_link(build_parameters(gains=gains, subject=None), protocol=pr)
     n = int(round(pr["impedance.duration_s"] * FS_HZ))
     rng, key = _bench_rng(seed, "impedance", k)
     push_rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(*key, 1)))
@@ -229,7 +246,8 @@ def _task_impedance(args):
                            pr["modalities.study_start_ns"], key)
     truth = TrialTruth(_truth_frame(sig, {"external_torque_n_m": tau_ext[::SUBSTEPS]}),
                        {"protocol": "impedance", "gains": gains._asdict(), "seed": seed, "spawn_key": list(key),
-                        "input": "hand pushes, ramp-hold-release"})
+                        "input": "hand pushes, ramp-hold-release",
+                        "hand": setup.description["hand"]})
     return str(write_recording(_session(channels, labels, meta), truth, Path(out_dir) / "impedance" / f"{name}.mcap"))
 
 

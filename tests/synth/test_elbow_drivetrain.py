@@ -68,18 +68,20 @@ def test_impedance_recording_starts_and_ends_with_the_link_near_equilibrium(ks):
 
 
 def _free_oscillation_growth(ks: float, kd: float) -> float:
-    """Late over early peak link angle of a rendered spring's free oscillation, gear friction and backlash off."""
+    """Late over early peak link angle of a rendered spring's free oscillation, gear friction and backlash off.
+
+    Both windows lie within the first second, before a growing swing reaches the end stops (+-90 deg)."""
     from synth.elbow.simulate import P, SUBSTEPS
     d = dict(load_params("device"), **{"load_cell.noise_n_m": 0.0})
     setup = build_parameters(gains=ModalityGains(0.0, ks, kd), subject=None, device=d)
     for key in ("coulomb", "load_coef", "viscous", "ff_tc", "ff_fv", "backlash", "link_visc", "fl_hat"):
         setup.p[P[key]] = 0.0
-    n = 6000
+    n = 1500
     t5 = np.arange(SUBSTEPS * n) / (SUBSTEPS * 1000.0)
     tap = np.where(t5 < 0.05, 0.2, 0.0)  # a short push sets the link swinging
     x = run_trial(setup, reference=np.zeros(n), rng=np.random.default_rng(0), tau_ext=tap, device=d,
                   preroll_s=0.2).signals["link_angle_rad"]
-    return float(np.abs(x[4500:]).max() / np.abs(x[500:2000]).max())
+    return float(np.abs(x[750:1000]).max() / np.abs(x[250:500]).max())
 
 
 def test_pi_torque_loop_on_the_reflected_inertia_is_active_until_damped():
@@ -91,3 +93,21 @@ def test_pi_torque_loop_on_the_reflected_inertia_is_active_until_damped():
     b_inf = j * c["torque_pid.ki_per_s"] / (1.0 + c["torque_pid.kp"]) ** 2
     assert _free_oscillation_growth(10.0, 0.0) > 1.5
     assert _free_oscillation_growth(10.0, 2.0 * b_inf) < 0.5
+
+
+def test_the_pushing_hand_adds_its_mass_and_damping_at_the_contact_radius_to_the_link_only():
+    """The hand holding the bar adds ``m r^2`` to the link's inertia and ``b r^2`` to its damping; the
+    controller's own entries (the compensation's link estimate, eq. 9) and the caller's setup are untouched."""
+    from synth.elbow.controller import impedance_gains_for_stiffness
+    from synth.elbow.protocols import hand_on_link
+    from synth.elbow.simulate import P
+    pr = load_params("protocol")
+    bare = build_parameters(gains=impedance_gains_for_stiffness(10.0), subject=None)
+    before = bare.p.copy()
+    held = hand_on_link(bare, protocol=pr)
+    r2 = pr["impedance.hand_contact_radius_m"] ** 2
+    assert held.p[P["link_j"]] - before[P["link_j"]] == pytest.approx(pr["impedance.hand_mass_kg"] * r2)
+    assert held.p[P["link_visc"]] - before[P["link_visc"]] == pytest.approx(pr["impedance.hand_damping_n_s_per_m"] * r2)
+    changed = np.flatnonzero(held.p != before)
+    assert set(changed) == {P["link_j"], P["link_visc"]}
+    np.testing.assert_array_equal(bare.p, before)
