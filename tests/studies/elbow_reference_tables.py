@@ -10,8 +10,8 @@ Run as a script (``python tests/studies/elbow_reference_tables.py``) it writes
 ``tests/studies/data/elbow_reference_tables.csv``; that file was written from the code *before*
 issue 15's speed-ups (commit 8553e6f on main), so that ``test_elbow_speed_reference.py`` checks that
 every speed-up leaves the tables as they were (equal to 1e-12). A deliberate change of the model
-regenerates it (last: the torque PID's integral clamped at the drive's peak torque, 18.5 N m instead of
-5, and the stiffness protocol's pushing hand adding its mass and damping to the link; before it, the
+regenerates it (last: the stiffness protocol's pushing hand adding its mass and damping to the link,
+which changes the impedance recordings only; before it, the
 person's feed-forward and corrections are separate drives and what they learn about the robot is partly
 forgotten per repetition; before that, the stiffness protocol's hand makes only whole pushes, and a
 sex-mixed cohort with de Leva's masses).

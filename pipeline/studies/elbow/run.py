@@ -148,12 +148,14 @@ def build_outputs(outcomes: list[RecordingResult], *, seed: int, n_repetitions: 
                     "torque_tracking.offset_n_m). Where the RMSE at 0.5 Hz exceeds the paper's, it is the gearbox "
                     "friction (Coulomb + 28 % load-dependent, stick-slip at each velocity reversal) that the PI loop "
                     "removes only slowly at low speed (with the load-dependent part off, the model's 0.5 Hz RMSE falls "
-                    "by a half); the friction levels are chosen, not measured. The PID's anti-windup clamp is the drive's "
-                    "peak torque (18.5 N m, Table 1), so the integral can hold the peaks against the static friction; "
-                    "the rest at 0.5 Hz is the integral's lag behind the command's ramp (eq. 2 has no feed-forward of the "
-                    "reference). The PI loop on the reflected inertia J has the output damping -J w^2 Ki / (Ki^2 + w^2 "
-                    f"(1 + Kp)^2), {pi_output_damping(2.0):.2f} N m s/rad at 2 Hz against T mode's 0.1 "
-                    "(docs/elbow_drivetrain.md: why a 5 N m clamp was used before, and why it is no longer needed)."])
+                    "by a half); the friction levels are chosen, not measured. The PID's anti-windup clamp (5 N m, "
+                    "chosen) also keeps the integrator from holding the peaks against the static friction: at the "
+                    "drive's peak torque (18.5 N m) the 0.5 Hz RMSE falls to about 0.15 N m (the rest is the integral's "
+                    "lag behind the command's ramp; eq. 2 has no feed-forward of the reference), but the torque-loop "
+                    "oscillation at 3-20 Hz in T, W and Ch blocks then doubles, so it was not adopted: the PI loop on "
+                    "the reflected inertia J has the output damping -J w^2 Ki / (Ki^2 + w^2 (1 + Kp)^2), "
+                    f"{pi_output_damping(2.0):.2f} N m s/rad at 2 Hz against T mode's 0.1, and the clamp limits the "
+                    "energy it feeds the strapped arm (docs/elbow_drivetrain.md)."])
         reg = pd.concat([pd.DataFrame({"quantity": "torque_rmse", "condition": [f"{f:g}Hz" for f in fig8.frequency_hz],
                                        "value": fig8.rmse_n_m}),
                          pd.DataFrame({"quantity": "torque_pearson_r", "condition": [f"{f:g}Hz" for f in fig8.frequency_hz],
@@ -198,10 +200,11 @@ def build_outputs(outcomes: list[RecordingResult], *, seed: int, n_repetitions: 
                     "Where the headline error is negative (the paper's are all positive), it is the torque loop's: the PI "
                     "loop leaves part of the reflected rotor inertia (0.46 kg m^2 at the output) at the load cell, a "
                     "negative spring of fixed size (a larger share of a small Ks); the load-dependent static friction "
-                    "holds the gear when the hand lets go, so the measured torque falls before the displacement does. The "
-                    "pushing hand's own mass and damping act on the link (protocol.toml impedance.hand_*). Each mechanism "
-                    "switched off in turn is in docs/elbow_drivetrain.md. The other estimators' positive biases come from the damper and the "
-                    "torque-loop error, which they attribute to the spring."])
+                    "holds the gear when the hand lets go, so the measured torque falls before the displacement does; and "
+                    "at Ks = 40 the pushes (up to 10 N m) exceed what the PID can hold with its Ki x integral clamped at "
+                    "5 N m. The pushing hand's own mass and damping act on the link (protocol.toml impedance.hand_*). "
+                    "Each mechanism switched off in turn is in docs/elbow_drivetrain.md. The other estimators' positive "
+                    "biases come from the damper and the torque-loop error, which they attribute to the spring."])
         reg = pd.concat([pd.DataFrame({"quantity": "rendered_stiffness",
                                        "condition": [f"Ks={k:g}" for k in fig9.commanded_n_m_per_rad],
                                        "value": fig9.fitted_n_m_per_rad}),
