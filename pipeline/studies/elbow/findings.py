@@ -27,7 +27,7 @@ TRACKING_WHY = ("at 0.5 Hz the 4.2 N m peaks need the command plus about 2 N m o
                 "the PID's 5 N m integral clamp supplies, so the gear sticks at each peak; at the drive's peak torque "
                 "(18.5 N m) the 0.5 Hz RMSE falls to about 0.15 N m (the rest is the integral's lag behind the command's "
                 "ramp: eq. 2 has no feed-forward of the reference), but the PI loop's negative damping on the reflected "
-                "inertia then doubles the 3-20 Hz torque oscillation in T, W and Ch blocks, so the clamp stays")
+                "inertia then makes the link bounce on the +90 deg end stop in T, W and Ch blocks, so the clamp stays")
 
 
 def _fmt_p(p: float) -> str:

@@ -151,8 +151,8 @@ def build_outputs(outcomes: list[RecordingResult], *, seed: int, n_repetitions: 
                     "by a half); the friction levels are chosen, not measured. The PID's anti-windup clamp (5 N m, "
                     "chosen) also keeps the integrator from holding the peaks against the static friction: at the "
                     "drive's peak torque (18.5 N m) the 0.5 Hz RMSE falls to about 0.15 N m (the rest is the integral's "
-                    "lag behind the command's ramp; eq. 2 has no feed-forward of the reference), but the torque-loop "
-                    "oscillation at 3-20 Hz in T, W and Ch blocks then doubles, so it was not adopted: the PI loop on "
+                    "lag behind the command's ramp; eq. 2 has no feed-forward of the reference), but the link then "
+                    "bounces on the +90 deg end stop in T, W and Ch blocks, so it was not adopted: the PI loop on "
                     "the reflected inertia J has the output damping -J w^2 Ki / (Ki^2 + w^2 (1 + Kp)^2), "
                     f"{pi_output_damping(2.0):.2f} N m s/rad at 2 Hz against T mode's 0.1, and the clamp limits the "
                     "energy it feeds the strapped arm (docs/elbow_drivetrain.md)."])
