@@ -252,3 +252,46 @@ def group_by_channel(channel_of, log_times, offsets, lengths, header):
         payload_offsets[j] = offsets[i] + header
         payload_lengths[j] = lengths[i] - header
     return starts, times, payload_offsets, payload_lengths
+
+
+@njit(cache=True, nogil=True)
+def record_layout(order, topic_ends, lengths, header):
+    """Where each message record of a file goes, the messages taken in ``order`` (the writer's interleave).
+
+    Parameters
+    ----------
+    order : int64, shape (n,)
+        File order: entry j is a message's index in the topics' concatenation (topic 0's messages,
+        then topic 1's...).
+    topic_ends : int64, shape (n_topics,)
+        Cumulative message counts: topic k holds concatenation indices ``[topic_ends[k-1], topic_ends[k])``.
+    lengths : int64, shape (n,)
+        Payload length of each message, by concatenation index.
+    header : bytes of a record before its payload (31 for an MCAP message record)
+
+    Returns
+    -------
+    record_starts : int64, shape (n,)
+        Byte offset of the j-th record of the file.
+    position : int64, shape (n,)
+        The same offset by concatenation index (where topic k's message i is written).
+    topic_of : uint16, shape (n,)
+        Topic index of the j-th record.
+    total : int
+        Bytes of all records.
+    """
+    n = order.shape[0]
+    record_starts = np.empty(n, np.int64)
+    position = np.empty(n, np.int64)
+    topic_of = np.empty(n, np.uint16)
+    pos = 0
+    for j in range(n):
+        g = order[j]
+        k = 0
+        while g >= topic_ends[k]:
+            k += 1
+        record_starts[j] = pos
+        position[g] = pos
+        topic_of[j] = k
+        pos += header + lengths[g]
+    return record_starts, position, topic_of, pos

@@ -29,7 +29,7 @@ from numba import njit
 from rehab_core.errors import RecordingError
 from pipeline.io import kernels
 from rehab_core.atomic import atomic_output
-from pipeline.io.raw import DamagedRecordingError, Payloads, RawRecording, RawTopic, interleave, new_buffer
+from pipeline.io.raw import DamagedRecordingError, Payloads, RawRecording, RawTopic, new_buffer
 from pipeline.io.rosmsg import normalise_type_name, ros2_type_name
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -240,29 +240,30 @@ class _Stream:
 def _message_stream(topics: list[RawTopic]):
     """All message records of all topics, interleaved by log time, in one byte buffer.
 
-    Whole arrays: the records' positions come from one cumulative sum, then each topic's records
-    (31-byte header and payload) are written in one compiled pass straight from the topic's own
-    payload buffer (:func:`write_message_records`; no header array, no
-    intermediate concatenation of the payloads).
+    Whole arrays: the file order is one stable sort of the concatenated log times (ties: topic
+    order, then message order, as :func:`pipeline.io.raw.interleave`), every record's position
+    comes from one compiled pass over it (:func:`pipeline.io.kernels.record_layout`), then each
+    topic's records (31-byte header and payload) are written in one compiled pass straight from
+    the topic's own payload buffer (:func:`write_message_records`; no header array, no
+    intermediate concatenation of the payloads, no per-topic selections of the interleaved arrays).
     """
-    which, sequence, times = interleave(topics)
-    channel_ids = (which + 1).astype(np.uint16)
-    lengths = np.zeros(times.size, np.int64)
-    mine = [np.nonzero(which == k)[0] for k in range(len(topics))]
+    if not topics:
+        return _Stream(_scratch(0), np.zeros(0, np.int64), 0), np.zeros(0, np.int64), np.zeros(0, np.uint16)
+    log_times = np.concatenate([t.log_time_ns.astype(np.int64, copy=False) for t in topics])
+    lengths = np.concatenate([t.payloads.lengths.astype(np.int64, copy=False) for t in topics])
+    topic_ends = np.cumsum([t.count for t in topics]).astype(np.int64)
+    order = np.argsort(log_times, kind="stable")
+    record_starts, position, topic_of, total = kernels.record_layout(order, topic_ends, lengths, 31)
+    buf = _scratch(int(total))
+    lo = 0
     for k, topic in enumerate(topics):
-        lengths[mine[k]] = topic.payloads.lengths[sequence[mine[k]]]
-    sizes = 31 + lengths
-    record_starts = np.zeros(times.size, np.int64)
-    if times.size > 1:
-        np.cumsum(sizes[:-1], out=record_starts[1:])
-    total = int(sizes.sum())
-    buf = _scratch(total)
-    for k, topic in enumerate(topics):
-        sel = mine[k]
-        write_message_records(buf, record_starts[sel], k + 1, sequence[sel].astype(np.int64),
-                                      times[sel].astype(np.int64), topic.payloads.data,
-                                      topic.payloads.offsets[sequence[sel]].astype(np.int64), lengths[sel])
-    return _Stream(buf, record_starts, total), times, channel_ids
+        hi = int(topic_ends[k])
+        write_message_records(buf, position[lo:hi], k + 1, np.arange(hi - lo, dtype=np.int64), log_times[lo:hi],
+                              topic.payloads.data, topic.payloads.offsets.astype(np.int64, copy=False),
+                              lengths[lo:hi])
+        lo = hi
+    channel_ids = topic_of + np.uint16(1)
+    return _Stream(buf, record_starts, int(total)), log_times[order], channel_ids
 
 
 class _DataSection:

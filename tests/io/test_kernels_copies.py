@@ -55,3 +55,30 @@ def test_write_message_records_matches_python_twin(messages, channel_id):
                                   src_offsets, lengths)
     assert dest.tobytes() == expected
 
+
+
+@settings(deadline=None)
+@given(st.lists(st.lists(st.tuples(st.integers(0, 50), st.integers(0, 40)), max_size=25), min_size=1, max_size=5))
+def test_record_layout_matches_python_twin(topics):
+    """kernels.record_layout (the writer's record positions) against the records laid out one by one
+    in the order of pipeline.io.raw.interleave (log time, then topic, then message; times need not
+    be sorted within a topic)."""
+    from pipeline.io.raw import Payloads, RawTopic, interleave
+
+    raws = [RawTopic(f"/t{k}", "std_msgs/String", "cdr", "", np.array([m[0] for m in msgs], np.int64),
+                     Payloads(np.zeros(0, np.uint8), np.zeros(len(msgs), np.int64),
+                              np.array([m[1] for m in msgs], np.int64)))
+            for k, msgs in enumerate(topics)]
+    which, index, _ = interleave(raws)
+    expected_starts, expected_position, pos = [], {}, 0
+    for k, i in zip(which, index):
+        expected_starts.append(pos)
+        expected_position[(int(k), int(i))] = pos
+        pos += 31 + topics[k][i][1]
+    times = np.concatenate([t.log_time_ns for t in raws])
+    lengths = np.concatenate([t.payloads.lengths for t in raws])
+    ends = np.cumsum([len(m) for m in topics]).astype(np.int64)
+    starts, position, topic_of, total = kernels.record_layout(np.argsort(times, kind="stable"), ends, lengths, 31)
+    assert starts.tolist() == expected_starts and total == pos
+    assert topic_of.tolist() == which.tolist()
+    assert position.tolist() == [expected_position[(k, i)] for k, msgs in enumerate(topics) for i in range(len(msgs))]
