@@ -29,7 +29,7 @@ from numba import njit
 from rehab_core.errors import RecordingError
 from pipeline.io import kernels
 from rehab_core.atomic import atomic_output
-from pipeline.io.raw import DamagedRecordingError, Payloads, RawRecording, RawTopic, new_buffer
+from pipeline.io.raw import DamagedRecordingError, Payloads, RawRecording, RawTopic, reused_buffer
 from pipeline.io.rosmsg import normalise_type_name, ros2_type_name
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -504,7 +504,7 @@ def read_mcap(path: str | Path, *, allow_truncated: bool = False, validate_crcs:
         starts = np.array([p[0] for p in chunk_parts] + [0], np.int64)
     else:
         total = sum(p[3] for p in chunk_parts) + sum(int(lens[i]) for i in top_messages)
-        data = new_buffer(total)
+        data = reused_buffer(total)  # this thread's last one, when no recording holds it
         starts = np.cumsum([0] + [p[3] for p in chunk_parts])
     chunk_crcs = validate_crcs and not data_crc  # the data-section CRC covers every chunk's stored bytes
     found = []  # (offsets of message bodies in data, lengths, channel ids, log times)

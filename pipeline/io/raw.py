@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import mmap
 import sys
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,6 +46,32 @@ def new_buffer(n_bytes: int) -> np.ndarray:
     except (OSError, ValueError):  # pragma: no cover - no memory for the mapping: let numpy say so
         return np.empty(n_bytes, np.uint8)
     return np.frombuffer(region, np.uint8)  # the array keeps the mapping alive
+
+
+_REUSED = threading.local()
+#: Largest buffer :func:`reused_buffer` keeps for this thread's next recording.
+REUSED_MAX_BYTES = 256 << 20
+
+
+def reused_buffer(n_bytes: int) -> np.ndarray:
+    """A uint8 array of ``n_bytes`` (contents undefined): the one this thread filled last, when nothing
+    refers to it any more, else a fresh :func:`new_buffer`.
+
+    A reader that decompresses a recording's chunks into one buffer of tens of MB would have the
+    kernel map and zero a fresh one for every file (system time). This thread's last buffer is
+    taken again only if no array, topic or recording still holds a view of it (its reference count
+    says so: a view of it refers to it, numpy does not look through it to its memory), so that a
+    recording still in use is never overwritten (issue 15). Buffers over :data:`REUSED_MAX_BYTES`
+    are not kept.
+    """
+    buf = getattr(_REUSED, "buf", None)
+    # references: the thread-local slot, ``buf`` here, and getrefcount's argument
+    if buf is not None and buf.size >= n_bytes and sys.getrefcount(buf) == 3:
+        return buf[:n_bytes]
+    buf = new_buffer(n_bytes)
+    if n_bytes <= REUSED_MAX_BYTES:
+        _REUSED.buf = buf
+    return buf
 
 
 class UnsafeRecordingError(DamagedRecordingError):

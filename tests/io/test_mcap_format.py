@@ -25,6 +25,24 @@ def test_round_trip_bytes_and_times(tmp_path, cdr_topics, compression):
     assert recording.problems == []
 
 
+@pytest.mark.parametrize("compression", ["zstd", "lz4"])
+def test_a_recording_still_held_is_not_overwritten_by_the_next_read(tmp_path, compression):
+    """The reader reuses its decompression buffer (pipeline.io.raw.reused_buffer) only when nothing
+    holds the last one: a recording kept while another is read keeps its own messages."""
+    first_topics, second_topics = make_topics("cdr", seed=1), make_topics("cdr", seed=2)
+    first = read_mcap(write_mcap(tmp_path / "a.mcap", first_topics, compression=compression, chunk_size=16_384))
+    kept = first.topics["/joint_states"].payloads
+    payload = kept[0]
+    second = read_mcap(write_mcap(tmp_path / "b.mcap", second_topics, compression=compression, chunk_size=16_384))
+    assert second.topics["/joint_states"].payloads.data.base is not kept.data.base
+    assert_same_topics(first, first_topics)
+    assert_same_topics(second, second_topics)
+    assert kept[0] == payload
+    del first, second, kept
+    third = read_mcap(write_mcap(tmp_path / "c.mcap", first_topics, compression=compression, chunk_size=16_384))
+    assert_same_topics(third, first_topics)
+
+
 def test_mcap_library_reads_our_file_with_crcs(tmp_path, cdr_topics):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
