@@ -12,7 +12,7 @@ import json, os, tempfile, threading
 from pipeline.io import kernels, mcap_format
 from pipeline.io.warm_up import warm_up_io
 names = {"scan": kernels.scan_mcap_records, "extract": kernels.extract_fields, "group": kernels.group_by_channel,
-         "write": mcap_format.write_message_records}
+         "write": mcap_format.write_message_records, "layout": kernels.record_layout}
 before = {k: len(f.signatures) for k, f in names.items()}
 warm_up_io()
 warm_up_io()
@@ -30,7 +30,7 @@ def test_warm_up_io_compiles_the_round_trip_kernels_in_this_process():
         out = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, check=True,
                              env={**__import__("os").environ, **env}).stdout
     got = json.loads(out.strip().splitlines()[-1])
-    assert got["before"] == {"scan": 0, "extract": 0, "group": 0, "write": 0}
+    assert got["before"] == {"scan": 0, "extract": 0, "group": 0, "write": 0, "layout": 0}
     assert all(n >= 1 for n in got["after"].values()), got
     assert got["readonly"] == [False, True]  # decompressed chunks (writable) and the file mapping (read-only)
     assert got["threads"] == 1  # a pool forked afterwards may still fork (pipeline.engine.start_method)
