@@ -112,6 +112,9 @@ class Subject:
     feedforward_retention : float
         Share of what was learned about the robot (the change from the own-limb model) kept from one
         repetition to the next (:func:`ilc_update`); 1 = no forgetting.
+    cocontraction_at_band_edge_n_m : float
+        Co-contraction torque (each group) the person settles at when the error they see stays at the
+        tolerance band's edge (:func:`cocontraction_update`); 0 = no error-driven co-contraction.
     """
 
     index: int
@@ -141,6 +144,7 @@ class Subject:
     sex: str = "M"
     reflex_stiffness_limit_n_m_per_rad: float = 6.0
     feedforward_retention: float = 1.0
+    cocontraction_at_band_edge_n_m: float = 0.0
 
     @property
     def code(self) -> str:
@@ -230,7 +234,8 @@ def draw_subject(index: int, rng: np.random.Generator, *, human: dict | None = N
                    cocontraction_per_net_torque=pop("cocontraction_per_net_torque"),
                    passive_participation=pop("passive_participation"), sex=sex,
                    reflex_stiffness_limit_n_m_per_rad=reflex_stiffness_limit(inertia, reflex_delay, human=h),
-                   feedforward_retention=pop("feedforward_retention"))
+                   feedforward_retention=pop("feedforward_retention"),
+                   cocontraction_at_band_edge_n_m=pop("cocontraction_at_band_edge_n_m"))
 
 
 def reflex_stiffness_limit(inertia_kg_m2: float, reflex_delay_s: float, *, human: dict) -> float:
@@ -378,6 +383,35 @@ def ilc_update(feedforward, correction, gain, window, prior, retention):
     """
     update = prior + retention * (feedforward - prior) + gain * correction
     return moving_average(moving_average(update, window), window)
+
+
+@njit(cache=True, error_model="numpy")
+def cocontraction_update(cocontraction, error_magnitude, gain, window, retention):
+    """Co-contraction learned from the size of the error, one update per repetition (Franklin et al. 2008).
+
+    ``cc_{k+1} = Q[retention cc_k + gain |e|_k]``, clipped at zero. The nervous system raises the
+    co-activation of both muscles where the movement erred, in proportion to the error's size and
+    whatever its sign, and lowers it where the movement was accurate, to save effort (the V-shaped
+    learning rule of Franklin, Burdet, Tee, Osu, Chew, Milner & Kawato 2008, J Neurosci 28:11165,
+    ``du = alpha e + beta |e| - gamma``; here the reciprocal part ``alpha e`` is :func:`ilc_update` and
+    the effort term decays the co-contraction by ``1 - retention`` per repetition). Co-contraction is
+    then set by the accuracy the task leaves the person, not by the net torque: Gribble, Mullin,
+    Cothros & Mattar 2003 (J Neurophysiol 89:2396) found it rising with the accuracy demand at equal
+    load. A steady error ``|e|`` settles it at ``gain |e| / (1 - retention)``. ``Q`` is the learning's
+    zero-phase filter (:func:`ilc_update`).
+
+    Parameters
+    ----------
+    cocontraction, error_magnitude : ndarray, shape (n,)
+        The learned co-contraction torque (N m, each group) and the repetition's error magnitude (rad,
+        as the person weighs it), on the feed-forward's grid. Not modified.
+    """
+    update = retention * cocontraction + gain * error_magnitude
+    out = moving_average(moving_average(update, window), window)
+    for i in range(out.size):
+        if out[i] < 0.0:
+            out[i] = 0.0
+    return out
 
 
 @njit(cache=True, error_model="numpy")

@@ -47,6 +47,7 @@ from synth.elbow.human import (
     flexor_moment_arm_m,
     force_velocity,
     ilc_update,
+    cocontraction_update,
     muscle_excitations,
     passive_elbow_torque_n_m,
     prior_feedforward_n_m,
@@ -74,7 +75,7 @@ bus_delay kp ki kd d_alpha i_lim ff_tc ff_wc ff_fv fl_hat link_moment_hat arm_mo
 locked human_on voluntary visual delay kp_h kd_h band band_gain learn_rate q_window cc noise_cv f_flex f_ext lopt_f
 lopt_e qopt_f qopt_e rf_base rf_peak re_mean tau_act tau_deact fl_width vmax hill_a ecc_max pe_strain pe_shape
 q_offset p_damp p_limit p_rate q_min q_max reflex_k reflex_b reflex_kmax slr_delay llr_delay slr_share
-cc_gain passive_share ff_retention""".split()
+cc_gain passive_share ff_retention cc_err_gain cc_retention""".split()
 P = {name: i for i, name in enumerate(_NAMES)}
 N_PARAMS = len(_NAMES)
 (I_DT, I_RATIO, I_GEAR_J, I_GEAR_B, I_COULOMB, I_VISCOUS, I_LOAD_COEF, I_STATIC_RATIO, I_STICK_VEL, I_BACKLASH,
@@ -85,7 +86,7 @@ N_PARAMS = len(_NAMES)
  I_LEARN_RATE, I_Q_WINDOW, I_CC, I_NOISE_CV, I_F_FLEX, I_F_EXT, I_LOPT_F, I_LOPT_E, I_QOPT_F, I_QOPT_E, I_RF_BASE,
  I_RF_PEAK, I_RE_MEAN, I_TAU_ACT, I_TAU_DEACT, I_FL_WIDTH, I_VMAX, I_HILL_A, I_ECC_MAX, I_PE_STRAIN, I_PE_SHAPE,
  I_Q_OFFSET, I_P_DAMP, I_P_LIMIT, I_P_RATE, I_Q_MIN, I_Q_MAX, I_REFLEX_K, I_REFLEX_B, I_REFLEX_KMAX, I_SLR_DELAY,
- I_LLR_DELAY, I_SLR_SHARE, I_CC_GAIN, I_PASSIVE_SHARE, I_FF_RETENTION) = range(N_PARAMS)
+ I_LLR_DELAY, I_SLR_SHARE, I_CC_GAIN, I_PASSIVE_SHARE, I_FF_RETENTION, I_CC_ERR_GAIN, I_CC_RETENTION) = range(N_PARAMS)
 
 #: Rows of the kernel's output array.
 OUTPUTS = ("angle_rad", "velocity_rad_s", "torque_n_m", "command_torque_n_m", "link_angle_rad",
@@ -178,6 +179,8 @@ def simulate_kernel(p, reference, display, display_velocity, plan, plan_velocity
     pid = np.zeros(3)
     ff = feedforward0.copy()
     rec = np.zeros(rep_len)
+    cc_learned = np.zeros(rep_len)
+    rec_err = np.zeros(rep_len)
     link_j = p[I_LINK_J]
     ratio = p[I_RATIO]
     counts = p[I_COUNTS]
@@ -230,6 +233,7 @@ def simulate_kernel(p, reference, display, display_velocity, plan, plan_velocity
             fb = 0.0
             rs = 0.0
             rl = 0.0
+            err = 0.0
             q = state[2] + p[I_Q_OFFSET]
             r_f = flexor_moment_arm_m(q, p[I_RF_BASE], p[I_RF_PEAK])
             r_e = extensor_moment_arm_m(q, p[I_RE_MEAN])
@@ -242,6 +246,7 @@ def simulate_kernel(p, reference, display, display_velocity, plan, plan_velocity
                     e = display[kv] - out[0, kv]
                     w = visual_weight(e, p[I_BAND], p[I_BAND_GAIN])
                     fb = w * (p[I_KP_H] * e + p[I_KD_H] * (display_velocity[kv] - out[1, kv]))
+                    err = w * abs(e)
                 # stretch reflexes toward the person's own plan, gain scaled by the muscles' activation
                 # (automatic gain scaling): short-latency (spinal) and long-latency (transcortical) parts
                 k_eq = p[I_REFLEX_K] * (a_f * r_f * p[I_F_FLEX] * fl_f + a_e * r_e * p[I_F_EXT] * fl_e)
@@ -254,9 +259,10 @@ def simulate_kernel(p, reference, display, display_velocity, plan, plan_velocity
                 rl = (1.0 - p[I_SLR_SHARE]) * (k_eq * (plan[kl_] - out[4, kl_])
                                                + b_eq * (plan_velocity[kl_] - out[5, kl_]))
                 tau_des = ff[jf] + fb + rs + rl
-                # co-contraction: a base level plus antagonist co-activation growing with the net
-                # torque wanted (added to both groups, so the net torque is unchanged)
-                cc = p[I_CC] + p[I_CC_GAIN] * abs(tau_des)
+                # co-contraction: a base level, a part learned from the error's size and antagonist
+                # co-activation growing with the net torque wanted (added to both groups, so the net
+                # torque is unchanged)
+                cc = p[I_CC] + cc_learned[jf] + p[I_CC_GAIN] * abs(tau_des)
             else:
                 # told to relax (Passive): no corrections, no learning; the person still expresses a
                 # share of their own-limb feed-forward (they "help" the robot a little)
@@ -282,6 +288,7 @@ def simulate_kernel(p, reference, display, display_velocity, plan, plan_velocity
                 # command that needed it was issued, i.e. advanced by its own latency (one time base)
                 if jf - delay >= 0:
                     rec[jf - delay] += fb
+                    rec_err[jf - delay] += err
                 if jf - d_s >= 0:
                     rec[jf - d_s] += rs
                 if jf - d_l >= 0:
@@ -289,7 +296,11 @@ def simulate_kernel(p, reference, display, display_velocity, plan, plan_velocity
                 if j == rep_len - 1:
                     if p[I_LEARN_RATE] > 0.0:
                         ff = ilc_update(ff, rec, p[I_LEARN_RATE], window, prior, p[I_FF_RETENTION])
+                    if p[I_CC_ERR_GAIN] > 0.0:
+                        cc_learned = cocontraction_update(cc_learned, rec_err, p[I_CC_ERR_GAIN], window,
+                                                          p[I_CC_RETENTION])
                     rec[:] = 0.0
+                    rec_err[:] = 0.0
         # ---- 5 kHz: torque loop and plant
         for s in range(SUBSTEPS):
             i = SUBSTEPS * k + s
@@ -456,6 +467,11 @@ def build_parameters(*, gains: ModalityGains, subject: Subject | None, voluntary
         p[I_CC_GAIN] = cocontraction_scale * subject.cocontraction_per_net_torque
         p[I_PASSIVE_SHARE] = 0.0 if voluntary else subject.passive_participation
         p[I_FF_RETENTION] = subject.feedforward_retention
+        # error-driven co-contraction: the gain that settles it at cocontraction_at_band_edge_n_m when
+        # the weighted error stays at the band's edge (synth.elbow.human.cocontraction_update)
+        p[I_CC_RETENTION] = h["behaviour.cocontraction_retention"]
+        p[I_CC_ERR_GAIN] = (cocontraction_scale * subject.cocontraction_at_band_edge_n_m
+                            * (1.0 - p[I_CC_RETENTION]) / h["behaviour.tolerance_band_rad"])
     description = {"gains": gains._asdict(), "voluntary": voluntary, "locked": locked, "torque_mode": torque_mode,
                    "human": subject is not None, "visual": visual, "fatigue_blocks": int(fatigue_blocks),
                    "cocontraction_scale": float(cocontraction_scale)}
