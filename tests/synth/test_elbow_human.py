@@ -9,8 +9,8 @@ import pytest
 from scipy.signal import butter, sosfiltfilt
 
 from synth.elbow.controller import Modality, modality_gains
-from synth.elbow.human import (active_force_length, flexor_fibre_length, flexor_moment_arm_m, ilc_update,
-                               muscle_excitations)
+from synth.elbow.human import (active_force_length, cocontraction_update, flexor_fibre_length, flexor_moment_arm_m,
+                               ilc_update, muscle_excitations)
 from synth.elbow.params import load_params
 from synth.elbow.simulate import (P, SUBSTEPS, _muscle_torque, block_cocontraction_scale, build_parameters, run_trial,
                                   simulate_trial, subject_from_seed)
@@ -87,6 +87,45 @@ def test_adaptation_with_forgetting_leaves_its_share_of_the_mismatch_to_feedback
         ff = ilc_update(ff, need - ff, gain, window, prior, retention)
     share = (need - ff)[n // 2] / (need - prior)[n // 2]
     assert share == pytest.approx((1.0 - retention) / (1.0 - retention + gain), abs=1e-6)
+
+
+@pytest.mark.parametrize("retention, gain", [(0.8, 0.2), (0.5, 1.0)])
+def test_error_driven_cocontraction_settles_at_gain_error_over_one_minus_retention(retention, gain):
+    """A steady error of size e settles the learned co-contraction at g e / (1 - f), the fixed point of
+    x = f x + g e (Franklin et al. 2008's rule with its effort decay); once the error is gone it decays
+    by f per repetition, never below zero."""
+    n, window = 4000, 500
+    err = np.full(n, 0.05)
+    cc = np.zeros(n)
+    for _ in range(200):
+        cc = cocontraction_update(cc, err, gain, window, retention)
+    assert cc[n // 2] == pytest.approx(gain * 0.05 / (1.0 - retention), rel=1e-9)
+    before = cc[n // 2]
+    cc = cocontraction_update(cc, np.zeros(n), gain, window, retention)
+    assert cc[n // 2] == pytest.approx(retention * before, rel=1e-9)
+    assert (cocontraction_update(np.full(n, -1.0), np.zeros(n), gain, window, retention) == 0.0).all()
+
+
+def _hold_triceps(subject, offset_rad: float) -> float:
+    """Mean triceps activation over the last of four 2 s repetitions of holding a posture whose
+    displayed target is ``offset_rad`` above the person's own plan (an error they keep seeing)."""
+    n, rep = 8000, 2000
+    hold = np.full(n, 0.6)
+    setup = build_parameters(gains=modality_gains(Modality.T), subject=subject)
+    sig = run_trial(setup, reference=hold, target=hold + offset_rad, plan=hold, rng=np.random.default_rng(3),
+                    feedforward0=np.full(rep, 1.0), rep_len=rep).signals
+    return float(sig["activation_triceps"][-rep:].mean())
+
+
+def test_a_person_who_keeps_erring_cocontracts_more():
+    """The error-driven co-contraction acts through both muscles: a person who keeps seeing an error
+    raises their antagonist's activation over the repetitions; without the error-driven part the same
+    error raises it much less."""
+    base = subject_from_seed(2, 5)
+    on, off = replace(base, cocontraction_at_band_edge_n_m=1.0), replace(base, cocontraction_at_band_edge_n_m=0.0)
+    rise_on = _hold_triceps(on, 0.08) - _hold_triceps(on, 0.0)
+    rise_off = _hold_triceps(off, 0.08) - _hold_triceps(off, 0.0)
+    assert rise_on > 0.002 and rise_on > 2.0 * rise_off, (rise_on, rise_off)
 
 
 def test_a_correction_against_the_feedforward_activates_the_antagonist():
