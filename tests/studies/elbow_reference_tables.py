@@ -11,7 +11,7 @@ Run as a script (``python tests/studies/elbow_reference_tables.py``) it writes
 issue 15's speed-ups (commit 8553e6f on main), so that ``test_elbow_speed_reference.py`` checks that
 every speed-up leaves the tables as they were (equal to 1e-12). A deliberate change of the model
 regenerates it (last: the person's feed-forward and corrections are separate drives and what they
-learn about the robot is partly forgotten per repetition, which changes the modality recordings; before
+learn about the robot is partly forgotten per repetition, and the person co-contracts in proportion to the error they see (Franklin et al. 2008), which change the modality recordings; before
 it, the stiffness protocol's hand makes only whole pushes, and a sex-mixed cohort with de Leva's masses).
 """
 
