@@ -39,7 +39,10 @@ Models and their sources
   counterbalance, the challenging weight, the resistive damper). The feed-forward and the feedback
   corrections are separate drives (:func:`muscle_excitations`), so a correction against the
   feed-forward shows as antagonist activity; (iv) co-contraction: a torque both
-  muscle groups add. Maximal force declines slowly over the blocks (fatigue). The torque wanted is split
+  muscle groups add, a base level, a part learned over the repetitions from the size of the error the
+  person sees (:func:`cocontraction_update`, Franklin et al. 2008: it rises where the movement erred
+  and decays with effort, so it follows the accuracy the robot leaves the person rather than the
+  load) and a co-activation growing with the net torque. Maximal force declines slowly over the blocks (fatigue). The torque wanted is split
   over the two muscle groups with the person's own inverse muscle model (moment arm, strength and
   force-length known; force-velocity and activation dynamics not inverted). Motor commands carry
   signal-dependent noise (Harris & Wolpert 1998, Nature 394:780). Told to relax (Passive mode,
