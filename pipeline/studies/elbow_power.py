@@ -32,26 +32,27 @@ pairs. This is a property of the elbow simulator (:mod:`synth.elbow`), reported,
 away; the power of the paper's significant effects is likely optimistic for the same reason.
 
 The cells that fire, and what in the model makes them differ (population seed 1414, 100 subjects;
-mean false-positive rate over the 21 cells at n = 6 / 8 / 10 / 14 / 20 / 30: 0.041 / 0.065 / 0.106 /
-0.158 / 0.225 / 0.332 with the feed-forward and the corrections as separate drives and forgetting of
-what is learned about the robot, issue 14; before it 0.054 / 0.086 / 0.127 / 0.190 / 0.270 / 0.330;
-docs/elbow_human.md gives the measurements):
+mean false-positive rate over the 21 cells at n = 6 / 8 / 10 / 14 / 20 / 30: 0.028 / 0.052 / 0.077 /
+0.118 / 0.160 / 0.238 with co-contraction learned from the size of the tracking error, Franklin et
+al. 2008; before it 0.041 / 0.065 / 0.106 / 0.158 / 0.225 / 0.332; docs/elbow_human.md gives the
+measurements):
 
-- biceps, extension, R vs T (1 % of subjects R above T) and R vs C (3 %): R's damper (Kd = 3.5 N m
-  s/rad on the absolute velocity, Table 2) carries part of the arm while it is lowered, so the biceps
-  brakes less than in T, for every person; the paper's subjects kept their biceps active in R.
-- biceps flexion, triceps flexion and extension, W vs C+W (0-23 % W above C+W): the two share the
-  75 % weight counterbalance, and C+W adds a spring and an absolute-velocity damper (Kd = 2, about
-  0.8 N m at the flexion's mean speed) that resist the movement of a person on the displayed timing;
-  W is the lightest load of the active modes. A person who lags the display lets the spring carry the
+- biceps, extension, R vs T (20 % of subjects R above T): R's damper (Kd = 3.5 N m s/rad on the
+  absolute velocity, Table 2) carries part of the arm while it is lowered, so the biceps brakes less
+  than in T; the paper's subjects kept their biceps active in R.
+- biceps flexion and triceps extension, W vs C+W (2 % and 10 % W above C+W): the two share the 75 %
+  weight counterbalance, and C+W adds a spring and an absolute-velocity damper (Kd = 2, about 0.8 N m
+  at the flexion's mean speed) that resist the movement of a person on the displayed timing; W is
+  the lightest load of the active modes. A person who lags the display lets the spring carry the
   damper (the effort-error trade-off, Emken et al. 2007); modelled and measured, it left C+W's flexion
-  biceps 12 % lower for 4.5 instead of 3.2 deg of C+W tracking error (median, seed 2021), so that Passive no longer differed from C+W in
-  Fig. 10, and was dropped.
-- triceps flexion, T vs W (70 % T above W), and triceps extension, Ch vs W (81 %): antagonist
-  co-activation grows with the net torque (``cocontraction_per_net_torque``), and W needs the
-  least. The separate drives raise W's triceps (a correction against the feed-forward, which keeps
-  part of the own-limb weight the robot carries, shows in the antagonist), not enough.
-- biceps extension, C+W vs P (88 %): the same effort dependence.
+  biceps 12 % lower for 4.5 instead of 3.2 deg of C+W tracking error (median, seed 2021), so that
+  Passive no longer differed from C+W in Fig. 10, and was dropped.
+- biceps extension, C+W vs P and W vs P (97 % and 91 %): the relaxed person's biceps against that of
+  a person who co-contracts.
+- triceps extension, Ch vs W (85 %): Ch's biceps works against twice the arm's weight, and the
+  co-activation with the net torque (``cocontraction_per_net_torque``) follows it. The triceps in
+  flexion of C+W, C, W and T no longer differ (47-55 %): the co-contraction learned from the error
+  follows the accuracy the robot leaves the person, not only the load.
 
 This module sits beside the study packages, not in :mod:`pipeline.studies.elbow`: every paper's
 package has the same modules, and only the elbow and Rehab-Exos studies have a power analysis so
