@@ -615,13 +615,21 @@ def repetition_reference(n_repetitions: int, *, protocol: dict | None = None) ->
 
 
 def repetition_plans(n_repetitions: int, subject: Subject, rng: np.random.Generator, *, protocol: dict | None = None,
-                     human: dict | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
+                     human: dict | None = None, sees_timing_error: bool = True,
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
     """The person's own plan of each repetition: the displayed beta movement shifted and scaled.
 
-    Repetition ``r`` is ``a_r theta_beta(t - lag_r)`` with ``lag_r = timing_bias + lag_block + sd_t z``
-    (s, > 0 = late) and ``a_r = amplitude_bias a_block (1 + sd_a z')`` (clipped to the ranges in
-    human.toml); ``lag_block`` and ``a_block`` are drawn once per block (the person's habit shifts from
-    block to block). The person's feed-forward runs on the same shifted clock.
+    Repetition ``r`` is ``a_r theta_beta(t - lag_r)`` with ``lag_r = habit_r + sd_t z`` (s, > 0 =
+    late) and ``a_r = amplitude_bias a_block (1 + sd_a z')`` (clipped to the ranges in human.toml);
+    ``habit_0 = timing_bias + lag_block`` and ``a_block`` are drawn once per block (the person's habit
+    shifts from block to block). A person who sees the displayed target (``sees_timing_error``)
+    corrects the habit after every repetition by a share ``alpha`` of the lag they saw, the linear
+    phase correction of sensorimotor synchronisation (Vorberg & Wing 1996; reviewed by Repp 2005, Psychon
+    Bull Rev 12:969: ``A_{n+1} = (1 - alpha) A_n + noise``): ``habit_{r+1} = habit_r - alpha
+    lag_r``, so without the repetition noise the lag decays as ``(1 - alpha)^r``. The lag they see is
+    their own plan's (the arm's lag caused by the robot is what the visual loop and the feed-forward
+    learning handle). Without the display the habit stays put. The person's feed-forward runs on the
+    same shifted clock.
 
     Returns
     -------
@@ -639,11 +647,13 @@ def repetition_plans(n_repetitions: int, subject: Subject, rng: np.random.Genera
     t = np.arange(rep_len) / FS_HZ
     sd_t, sd_a = float(h["behaviour.repetition_timing_sd_s"]), float(h["behaviour.repetition_amplitude_sd"])
     lim_t, lim_a = float(h["behaviour.repetition_timing_limit_s"]), float(h["behaviour.repetition_amplitude_limit"])
-    lag_block = subject.timing_bias_s + float(h["behaviour.block_timing_sd_s"]) * rng.standard_normal()
+    habit = subject.timing_bias_s + float(h["behaviour.block_timing_sd_s"]) * rng.standard_normal()
     amp_block = subject.amplitude_bias * (1.0 + float(h["behaviour.block_amplitude_sd"]) * rng.standard_normal())
+    alpha = float(h["behaviour.timing_correction_per_repetition"]) if sees_timing_error else 0.0
     plans, vels, idx, devs = [], [], [], []
     for _ in range(n_repetitions):
-        lag = float(np.clip(lag_block + sd_t * rng.standard_normal(), -lim_t, lim_t))
+        lag = float(np.clip(habit + sd_t * rng.standard_normal(), -lim_t, lim_t))
+        habit -= alpha * lag
         amp = float(amp_block * np.clip(1.0 + sd_a * rng.standard_normal(), 1.0 - lim_a, 1.0 + lim_a))
         plans.append(kw["p0_rad"] + amp * (beta_trajectory(t - lag, **kw) - kw["p0_rad"]))
         vels.append(amp * beta_trajectory_velocity(t - lag, **kw))
@@ -703,7 +713,7 @@ def simulate_trial(subject: "Subject | int", modality: "Modality | str", *, n_re
                              cocontraction_scale=cc_scale, device=d, controller=c, human=h)
     reference, reference_velocity, rep_len = repetition_reference(n_repetitions, protocol=pr)
     plan, plan_velocity, ff_index, deviations = repetition_plans(n_repetitions, subject, np.random.default_rng(plan_seq),
-                                                                 protocol=pr, human=h)
+                                                                 protocol=pr, human=h, sees_timing_error=voluntary)
     prior = prior_feedforward_n_m(reference[:rep_len], FS_HZ, subject, g_m_s2=float(d["link.gravity_m_s2"]))
     ff0 = prior if feedforward0 is None else np.asarray(feedforward0, dtype=np.float64)
     result = run_trial(setup, reference=reference, target=reference, target_velocity=reference_velocity, plan=plan,

@@ -259,7 +259,7 @@ def test_no_tremor_for_the_lightest_arms(modality):
 
 
 def test_the_timing_and_extent_habit_shift_per_block():
-    """Every repetition of a block shares the block's shift of the person's lag and amplitude; over
+    """Without the display, every repetition of a block shares the block's shift of the person's lag and amplitude; over
     many blocks the shift's SD is behaviour.block_timing_sd_s."""
     from synth.elbow.simulate import repetition_plans
     h = dict(load_params("human"))
@@ -268,10 +268,33 @@ def test_the_timing_and_extent_habit_shift_per_block():
     s = replace(subject_from_seed(1, 5), timing_bias_s=0.05, amplitude_bias=1.0)
     lags, amps = [], []
     for b in range(300):
-        *_, devs = repetition_plans(3, s, np.random.default_rng(b), human=h)
+        *_, devs = repetition_plans(3, s, np.random.default_rng(b), human=h, sees_timing_error=False)
         assert len({d["lag_s"] for d in devs}) == 1 and len({d["amplitude"] for d in devs}) == 1
         lags.append(devs[0]["lag_s"])
         amps.append(devs[0]["amplitude"])
     assert np.mean(lags) == pytest.approx(0.05, abs=0.01)
     assert np.std(lags) == pytest.approx(h["behaviour.block_timing_sd_s"], rel=0.15)
     assert np.std(amps) == pytest.approx(h["behaviour.block_amplitude_sd"], rel=0.15)
+
+
+@pytest.mark.parametrize("alpha", [0.3, 0.5])
+def test_a_person_who_sees_the_lag_corrects_it_geometrically(alpha):
+    """Phase correction: a person who sees their lag behind the displayed target removes the share
+    alpha of it after every repetition, so a habitual lag decays as (1 - alpha)^r; without the
+    display it stays put."""
+    from synth.elbow.simulate import repetition_plans
+    h = dict(load_params("human"))
+    for key in ("repetition_timing_sd_s", "repetition_amplitude_sd", "block_timing_sd_s", "block_amplitude_sd"):
+        h[f"behaviour.{key}"] = 0.0
+    h["behaviour.timing_correction_per_repetition"] = alpha
+    s = replace(subject_from_seed(1, 5), timing_bias_s=0.15, amplitude_bias=1.0)
+    seen = [d["lag_s"] for d in repetition_plans(8, s, np.random.default_rng(0), human=h)[3]]
+    unseen = [d["lag_s"] for d in repetition_plans(8, s, np.random.default_rng(0), human=h,
+                                                   sees_timing_error=False)[3]]
+    assert seen == pytest.approx([0.15 * (1.0 - alpha) ** r for r in range(8)], rel=1e-9)
+    assert unseen == pytest.approx([0.15] * 8, rel=1e-12)
+    # the plan itself runs on the corrected clock: the last repetition's plan is nearly the display's
+    plan, _, ff_index, _ = repetition_plans(8, s, np.random.default_rng(0), human=h)
+    rep_len = ff_index.size // 8
+    shift = np.arange(rep_len) - ff_index[-rep_len:]
+    assert shift.max() == round(0.15 * (1.0 - alpha) ** 7 * 1000)
