@@ -21,7 +21,8 @@ Models and their sources
   (form of Riener & Edrich 1999, J Biomech 32:539).
 - Motor behaviour: each repetition the person executes their own plan, the displayed movement
   shifted by a timing lead / lag and scaled by an amplitude error (per subject, per block and per
-  repetition).
+  repetition); seeing the display, they remove a share of each repetition's lag from their timing habit
+  (phase correction, Vorberg & Wing 1996; :func:`synth.elbow.simulate.repetition_plans`).
   Every correction is a motor command, so it goes through the muscles' activation and shows in the
   EMG: (i) stretch reflexes toward the plan, short-latency (spinal, 25-50 ms) and long-latency
   (transcortical, 50-100 ms), with a stiffness that grows with muscle activation (automatic gain
