@@ -135,8 +135,10 @@ def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heigh
             out_q[k, a] = q[a]
             out_pos[k, a] = pos[a]
             out_vel[k, a] = vel[a]
-        if k % map_every == 0:
-            out_map[k // map_every] = heights  # a(t_k), before this period's update
+        if k % map_every == 0:  # a(t_k), before this period's update (element by element: no slice
+            for a in range(2):    # assignment, whose shape-check message numba compiles for seconds)
+                for i in range(n_rbf):
+                    out_map[k // map_every, a, i] = heights[a, i]
         controller_step_nb(q, v_est, reference_m[k], reference_vel[k], heights, centers_m, width_m,
                            normalising_gain_m2, tau_s, k_gain, damping_factor, ctrl_mass_kg, dt, gg_floor, a_min, g, kp, fc)
         felt = 0.0
