@@ -297,7 +297,8 @@ def inverse_dynamics_path(q, qd, qdd, mass, com, inertia, upper_arm_m, forearm_m
     f0 = np.zeros(3)
     for s in range(q.shape[0]):
         tau, _ = rnea(q[s], qd[s], qdd[s], mass, com, inertia, upper_arm_m, forearm_m, g, f0)
-        out[s] = tau
+        for j in range(q.shape[1]):  # element by element (see mass_matrix_jacobian)
+            out[s, j] = tau[j]
     return out
 
 
@@ -424,21 +425,29 @@ def mass_matrix_jacobian(q, mass, com, inertia, upper_arm_m, forearm_m):
     used in the simulation loop because it is several times faster.
     """
     rots, origins, _ = frames(q, upper_arm_m, forearm_m)
+    # rows and columns copied element by element: a slice assignment would make numba compile its
+    # shape-mismatch message (about a second per process on a fresh clone); same values
     zs = np.empty((N_JOINTS, 3))
     for j in range(N_JOINTS):
-        zs[j] = _mv(rots[j], AXES[j])
+        z = _mv(rots[j], AXES[j])
+        for a in range(3):
+            zs[j, a] = z[a]
     m = np.zeros((N_JOINTS, N_JOINTS))
     for i in range(N_JOINTS):
         p_c = origins[i] + _mv(rots[i], com[i])
         jv = np.zeros((3, N_JOINTS))
         jw = np.zeros((3, N_JOINTS))
         for j in range(i + 1):
-            jv[:, j] = _cross(zs[j], p_c - origins[j])
-            jw[:, j] = zs[j]
+            c = _cross(zs[j], p_c - origins[j])
+            for a in range(3):
+                jv[a, j] = c[a]
+                jw[a, j] = zs[j, a]
         r = rots[i]
         wl = np.empty((N_JOINTS, 3))
         for a in range(i + 1):
-            wl[a] = _mtv(r, jw[:, a])
+            w = _mtv(r, jw[:, a])
+            for b in range(3):
+                wl[a, b] = w[b]
         for a in range(i + 1):
             for b in range(a, i + 1):
                 v = mass[i] * (jv[0, a] * jv[0, b] + jv[1, a] * jv[1, b] + jv[2, a] * jv[2, b])

@@ -65,7 +65,9 @@ def grip_torque(q, qd, r_ref, k_grip, b_grip, upper_arm_m, forearm_m):
     e = 0.5 * np.array([d[2, 1] - d[1, 2], d[0, 2] - d[2, 0], d[1, 0] - d[0, 1]])
     zs = np.empty((N, 3))
     for j in range(N):
-        zs[j] = rots[j] @ AXES[j]
+        z = rots[j] @ AXES[j]
+        for a in range(3):  # element by element, like every copy in this module (see cuff_torques)
+            zs[j, a] = z[a]
     w = zs.T @ qd
     m = k_grip * e - b_grip * w
     return zs @ m
@@ -96,7 +98,9 @@ def cuff_torques(th, thd, qh, qhd, arm_pt, grip_pt, k_arm, b_arm, k_grip, b_grip
         for i in range(link + 1):
             r = p_e - org_e[i]
             m_w = np.array([r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0]])
-            moments[i] -= rots_e[i].T @ m_w
+            m_i = rots_e[i].T @ m_w
+            for a in range(3):  # no slice assignment: numba would compile its shape-mismatch message
+                moments[i, a] -= m_i[a]  # (about a second per process on a fresh clone); same values
     return on_exo, on_arm, moments
 
 
@@ -313,7 +317,8 @@ def simulate_loop(n_steps, dt, n_sub, rb_every, q0,
             # their torques are evaluated once per period and held over the substeps, like C and G
             tau_cuff, tau_on_arm, cuff_moments = cuff_torques(th, thd, qh, qhd, arm_pt, grip_pt, k_arm, b_arm, k_gc,
                                                               b_gc, upper_arm_m, forearm_m, shoulder_offset)
-            tau_h[:] = tau_cuff
+            for i in range(N):
+                tau_h[i] = tau_cuff[i]
         for _ in range(n_sub):
             for i in range(N):
                 s_k = 1.0 + kinematic_error_slope(thm[i], kin_err[i], gear[i])
