@@ -302,13 +302,18 @@ def run_task(job) -> str:
 
 
 def warm_up() -> None:
-    """Compile the simulation (numba) in this process, so that forked workers inherit it."""
+    """Compile the simulation (numba) in this process, so that forked workers inherit it: every
+    controller, the subject's own arm (its feedforward, :func:`synth.rehab_exos.dynamics.inverse_dynamics_path`)
+    and the rendering protocol's hand and wall."""
     system = _system()
     n = 5
     z = np.zeros((n, 4))
+    lengths = {"upper_arm_m": system.links.upper_arm_m, "forearm_m": system.links.forearm_m}
+    arm = arm_model(draw_subject(0, np.random.default_rng(0)), **lengths)
     for c in CONTROLLERS:
-        run_trial(system, c, joint_user(z, z, np.ones(4), np.ones(4), z, 0.0, 0.0), np.array([0.2, 0.3, 0.0, 1.2]),
-                  np.random.default_rng(0))
+        run_trial(system, c, joint_user(z, z, np.ones(4), np.ones(4), z, 0.0, 0.0, arm=arm if c == "JTFC1" else None,
+                                        dt_s=system.dt_s, **lengths),
+                  np.array([0.2, 0.3, 0.0, 1.2]), np.random.default_rng(0))
     z3 = np.zeros((n, 3)) + np.array([0.35, -0.1, -0.22])
     run_trial(system, "JTFC1", hand_user(z3, z3 * 0, k_hand=1.0, b_hand=1.0, wall_n=np.array([1.0, 0, 0]),
                                          wall_p=np.array([0.5, 0, 0]), wall_k=1.0, wall_d=0.0),
