@@ -58,27 +58,10 @@ def rot(axis, angle):
 
 
 @numba.njit(cache=True)
-def _cross(a, b):
-    out = np.empty(3)
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
-    return out
-
-
-@numba.njit(cache=True)
 def _mv(r, v):
     out = np.empty(3)
     for i in range(3):
         out[i] = r[i, 0] * v[0] + r[i, 1] * v[1] + r[i, 2] * v[2]
-    return out
-
-
-@numba.njit(cache=True)
-def _mtv(r, v):
-    out = np.empty(3)
-    for i in range(3):
-        out[i] = r[0, i] * v[0] + r[1, i] * v[1] + r[2, i] * v[2]
     return out
 
 
@@ -98,7 +81,7 @@ def _mm(a, b):
 
 @numba.njit(cache=True)
 def _cross_s(a0, a1, a2, b0, b1, b2):
-    """:func:`_cross` on scalars (no allocation), the same operations in the same order."""
+    """The cross product ``a x b`` on scalars (no allocation)."""
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
@@ -111,7 +94,7 @@ def _mv_s(r, v0, v1, v2):
 
 @numba.njit(cache=True)
 def _mtv_s(r, v0, v1, v2):
-    """:func:`_mtv` on scalars."""
+    """``r^T v`` on scalars (no allocation)."""
     return (r[0, 0] * v0 + r[1, 0] * v1 + r[2, 0] * v2, r[0, 1] * v0 + r[1, 1] * v1 + r[2, 1] * v2,
             r[0, 2] * v0 + r[1, 2] * v1 + r[2, 2] * v2)
 
@@ -297,8 +280,7 @@ def inverse_dynamics_path(q, qd, qdd, mass, com, inertia, upper_arm_m, forearm_m
     f0 = np.zeros(3)
     for s in range(q.shape[0]):
         tau, _ = rnea(q[s], qd[s], qdd[s], mass, com, inertia, upper_arm_m, forearm_m, g, f0)
-        for j in range(q.shape[1]):  # element by element (see mass_matrix_jacobian)
-            out[s, j] = tau[j]
+        out[s, 0], out[s, 1], out[s, 2], out[s, 3] = tau[0], tau[1], tau[2], tau[3]  # (see mass_matrix_jacobian)
     return out
 
 
@@ -425,29 +407,22 @@ def mass_matrix_jacobian(q, mass, com, inertia, upper_arm_m, forearm_m):
     used in the simulation loop because it is several times faster.
     """
     rots, origins, _ = frames(q, upper_arm_m, forearm_m)
-    # rows and columns copied element by element: a slice assignment would make numba compile its
-    # shape-mismatch message (about a second per process on a fresh clone); same values
-    zs = np.empty((N_JOINTS, 3))
+    zs = np.empty((N_JOINTS, 3))  # no slice assignments: numba would compile their error message (seconds)
     for j in range(N_JOINTS):
-        z = _mv(rots[j], AXES[j])
-        for a in range(3):
-            zs[j, a] = z[a]
+        zs[j, 0], zs[j, 1], zs[j, 2] = _mv_s(rots[j], AXES[j, 0], AXES[j, 1], AXES[j, 2])
     m = np.zeros((N_JOINTS, N_JOINTS))
     for i in range(N_JOINTS):
         p_c = origins[i] + _mv(rots[i], com[i])
         jv = np.zeros((3, N_JOINTS))
         jw = np.zeros((3, N_JOINTS))
         for j in range(i + 1):
-            c = _cross(zs[j], p_c - origins[j])
-            for a in range(3):
-                jv[a, j] = c[a]
-                jw[a, j] = zs[j, a]
+            d = p_c - origins[j]
+            jv[0, j], jv[1, j], jv[2, j] = _cross_s(zs[j, 0], zs[j, 1], zs[j, 2], d[0], d[1], d[2])
+            jw[0, j], jw[1, j], jw[2, j] = zs[j, 0], zs[j, 1], zs[j, 2]
         r = rots[i]
         wl = np.empty((N_JOINTS, 3))
         for a in range(i + 1):
-            w = _mtv(r, jw[:, a])
-            for b in range(3):
-                wl[a, b] = w[b]
+            wl[a, 0], wl[a, 1], wl[a, 2] = _mtv_s(r, jw[0, a], jw[1, a], jw[2, a])
         for a in range(i + 1):
             for b in range(a, i + 1):
                 v = mass[i] * (jv[0, a] * jv[0, b] + jv[1, a] * jv[1, b] + jv[2, a] * jv[2, b])
