@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pandas as pd
@@ -327,10 +328,14 @@ def warm_up() -> None:
 
 
 def generate_study(out_dir, *, seed: int, n_subjects: int | None = None, protocols=PROTOCOLS, walls=(0, 1, 2),
-                   repetitions: int | None = None, jobs: int = 2, progress: bool = False) -> list[Path]:
+                   repetitions: int | None = None, jobs: int = 2, progress: bool = False,
+                   before_fork: Callable[[], object] | None = None) -> list[Path]:
     """Simulate and write every recording of the study into ``out_dir``; returns the paths in task order.
 
     ``n_subjects``, ``walls`` and ``repetitions`` (circles per speed) shrink the study for tests.
+    ``before_fork`` (with ``jobs > 1``) runs after the simulator is compiled (:func:`warm_up`) and
+    before the pool forks, for anything else the workers should inherit compiled (the recording
+    writer's kernels).
     """
     jobs_list = [(str(out_dir), int(seed), kind, args,
                   {"repetitions": repetitions} if kind == "transparency" and repetitions else {})
@@ -339,6 +344,8 @@ def generate_study(out_dir, *, seed: int, n_subjects: int | None = None, protoco
     if jobs <= 1:
         paths = [run_task(j) for j in jobs_list]
     else:
+        if before_fork is not None:
+            before_fork()
         with multiprocessing.get_context("fork").Pool(jobs) as pool:
             paths = pool.map(run_task, jobs_list, chunksize=1)
     if progress:

@@ -9,13 +9,13 @@ properties of the model, not of any one recording.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pandas as pd
 
 from pipeline.cache import digest, source_hash
 from pipeline.engine import COHORT_FILE, RecordingTask, cohort_is_current, stamp_cohort
+from pipeline.io.warm_up import warm_up_io
 from pipeline.studies.rehab_exos.analysis import ANALYSER, analysis_key, circle_jerks
 from rehab_core.errors import StudyError
 from rehab_core.params import params_hash
@@ -27,7 +27,6 @@ from synth.rehab_exos.human import intended_handle
 from synth.rehab_exos.links import table6
 from synth.rehab_exos.params import section
 from synth.rehab_exos.protocols import SPEEDS, circle_target
-from synth.rehab_exos.protocols import warm_up as simulator_warm_up
 from synth.rehab_exos.stability import closed_loop_matrix, reflected_wall, spectral_radius
 from synth.rehab_exos.system import build_system
 
@@ -61,13 +60,14 @@ def cohort_key(seed: int, n_subjects: int | None, walls=(0, 1, 2), repetitions: 
 
 def ensure_recordings(sessions_dir: str | Path, *, seed: int, n_subjects: int | None = None, walls=(0, 1, 2),
                       repetitions: int | None = None, simulate: bool = True, jobs: int = 2,
-                      progress: bool = False, warm_up_io: Callable[[], None] | None = None) -> bool:
+                      progress: bool = False) -> bool:
     """Simulate the study into ``sessions_dir`` unless its stamp and recordings are current; True if it did.
 
     Before the simulation's pool forks, the simulator is compiled (or loaded from numba's cache), then
-    ``warm_up_io`` runs (the recording writer's and reader's kernels, :func:`pipeline.studies.warm_up_before_pool`).
-    In that order on a fresh clone, a study running beside this one (``make``'s other lane) has compiled
-    and cached the shared MCAP kernels by the time this process needs them, so they are compiled once.
+    the recording writer's and reader's kernels (:func:`pipeline.io.warm_up.warm_up_io`, the hook
+    ``before_fork`` of :func:`synth.rehab_exos.generate_study`). In that order on a fresh clone, a study
+    running beside this one (``make``'s other lane) has compiled and cached the shared MCAP kernels by
+    the time this process needs them, so they are compiled once.
     """
     key = cohort_key(seed, n_subjects, walls, repetitions)
     paths = list(recording_paths(sessions_dir, n_subjects=n_subjects, walls=walls).values())
@@ -78,11 +78,8 @@ def ensure_recordings(sessions_dir: str | Path, *, seed: int, n_subjects: int | 
                          f"({Path(sessions_dir) / COHORT_FILE}); run with simulate=True")
     if progress:
         print(f"rehab_exos: simulating {len(paths)} recordings into {sessions_dir} (seed {seed})")
-    simulator_warm_up()
-    if warm_up_io is not None:
-        warm_up_io()
     written = generate_study(sessions_dir, seed=seed, n_subjects=n_subjects, walls=walls, repetitions=repetitions,
-                             jobs=jobs, progress=progress)
+                             jobs=jobs, progress=progress, before_fork=warm_up_io)
     if sorted(map(str, written)) != sorted(map(str, paths)):
         raise StudyError("rehab_exos study: the simulator wrote other recordings than the inventory lists")
     stamp_cohort(sessions_dir, key, seed=int(seed), n_subjects=n_subjects, recordings=len(paths))

@@ -192,14 +192,10 @@ def run(out_dir: str | Path = "results/rehab_exos", *, seed: int = DEFAULT_SEED,
     if options.cache_dir is None:
         options = dataclasses.replace(options, cache_dir=DEFAULT_CACHE_DIR)
     walls = tuple(walls)
-    def warm_up_io() -> None:  # the simulation's pool (jobs > 1) and the analysis' write and read recordings
-        warm_up_before_pool(options, 2)
-
     simulated = ensure_recordings(sessions_dir, seed=seed, n_subjects=n_subjects, walls=walls, repetitions=repetitions,
-                                  simulate=simulate, jobs=max(1, options.jobs), progress=options.progress,
-                                  warm_up_io=warm_up_io)
-    warm_up_io()  # done already if it simulated
+                                  simulate=simulate, jobs=max(1, options.jobs), progress=options.progress)
     tasks = recording_tasks(sessions_dir, cache_dir=options.cache_dir, n_subjects=n_subjects, walls=walls)
+    warm_up_before_pool(options, len(tasks))  # done already if the simulation's pool forked
     results = analyse_recordings(list(tasks.values()), options=options, desc="rehab_exos")
     computed = compute(dict(zip(tasks, results)), seed=seed)
     outputs = write_outputs(out_dir, computed)
