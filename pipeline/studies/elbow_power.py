@@ -32,10 +32,11 @@ pairs. This is a property of the elbow simulator (:mod:`synth.elbow`), reported,
 away; the power of the paper's significant effects is likely optimistic for the same reason.
 
 The cells that fire, and what in the model makes them differ (population seed 1414, 100 subjects;
-mean false-positive rate over the 21 cells at n = 6 / 8 / 10 / 14 / 20 / 30: 0.028 / 0.052 / 0.077 /
-0.118 / 0.160 / 0.238 with co-contraction learned from the size of the tracking error, Franklin et
-al. 2008; before it 0.041 / 0.065 / 0.106 / 0.158 / 0.225 / 0.332; docs/elbow_human.md gives the
-measurements):
+mean false-positive rate over the 21 cells at n = 6 / 8 / 10 / 14 / 20 / 30: 0.024 / 0.047 / 0.078 /
+0.122 / 0.169 / 0.253 with co-contraction learned from the size of the tracking error (Franklin et
+al. 2008) and the timing habit's phase correction; 0.028 / 0.052 / 0.077 / 0.118 / 0.160 / 0.238
+with the co-contraction alone; before both 0.041 / 0.065 / 0.106 / 0.158 / 0.225 / 0.332;
+docs/elbow_human.md gives the measurements; the run's own rates are in power_nulls.csv):
 
 - biceps, extension, R vs T (20 % of subjects R above T): R's damper (Kd = 3.5 N m s/rad on the
   absolute velocity, Table 2) carries part of the arm while it is lowered, so the biceps brakes less
