@@ -149,7 +149,7 @@ def paper_effects() -> list[Effect]:
 
 def population_tables(outcomes: list) -> dict[str, pd.DataFrame]:
     """Per outcome a table subjects x modalities of per-subject medians (iEMG normalised, tracking RMSE)."""
-    fr = modality_frames(outcomes)
+    fr = modality_frames(outcomes, profiles=False)
     ie = per_subject(fr["iemg"], "iemg_s", ["phase", "muscle"])
     tables = {}
     for phase in PHASES:

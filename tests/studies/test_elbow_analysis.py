@@ -275,6 +275,18 @@ def test_tracking_frames_and_references_of_modality_frames():
         [MEAN_ABS["biceps"], 0.2 * MEAN_ABS["triceps"]] * 2, rel=2e-3)
 
 
+def test_modality_frames_without_profiles_gives_the_same_other_tables():
+    """``profiles=False`` (the seed agreement, the power populations) leaves out the phase profiles
+    only: every other table equals the one built with them."""
+    outcomes = [_outcome(_tracking_session("S02", None, 0.02, 0.02, condition="C")),
+                _outcome(_tracking_session("S01", "T", 0.01, 0.03))]
+    full, lean = modality_frames(outcomes), modality_frames(outcomes, profiles=False)
+    assert "profiles" in full and len(full["profiles"]) > 0 and "profiles" not in lean
+    assert sorted(lean) == sorted(k for k in full if k != "profiles")
+    for name, frame in lean.items():
+        pd.testing.assert_frame_equal(frame, full[name], check_exact=True)
+
+
 def test_an_unknown_modality_code_is_an_error():
     from rehab_core.errors import StudyError
 

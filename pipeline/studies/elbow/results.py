@@ -46,15 +46,18 @@ def _tagged(frames: list[pd.DataFrame], tags: list[tuple[str, str]]) -> pd.DataF
     return out
 
 
-def modality_frames(outcomes: list) -> dict[str, pd.DataFrame]:
-    """Tidy tables of the modality protocol: tracking, iEMG (normalised), profiles, references."""
+def modality_frames(outcomes: list, *, profiles: bool = True) -> dict[str, pd.DataFrame]:
+    """Tidy tables of the modality protocol: tracking, iEMG (normalised), profiles, references.
+
+    ``profiles=False``: no ``profiles`` table (the ~300,000 rows of phase profiles of a cohort, which
+    the seed agreement does not use: about 0.1 CPU s of the parent's serial work after the pool).
+    """
     mods = [o for o in outcomes if o.label == "modalities"]
     if not mods:
         raise StudyError("elbow study: no modality recordings to analyse")
     tags = [(str(o.info["metadata"]["subject"]), str(o.info["metadata"]["modality"] or o.info["metadata"]["condition"]))
             for o in mods]
     rows = _tagged([o.frames["rows"] for o in mods], tags)
-    profiles = _tagged([o.frames["traces"] for o in mods], tags)
     unknown = set(rows["modality"]) - set(MODALITIES)
     if unknown:
         raise StudyError(f"elbow study: unknown modality code(s) {sorted(unknown)} in the recordings")
@@ -78,14 +81,21 @@ def modality_frames(outcomes: list) -> dict[str, pd.DataFrame]:
     ie["muscle"] = ie["metric"].str.replace("iemg_raw_", "", regex=False)
     ie["iemg_s"] = ie["value"] / [ref_of[(s, m)] for s, m in zip(ie["subject"], ie["muscle"])]
     ie = ie[["subject", "modality", "repetition", "phase", "muscle", "iemg_s"]].reset_index(drop=True)
+    out = {"tracking": tracking, "tracking_phases": tracking_all, "iemg": ie, "references": refs}
+    if profiles:
+        out["profiles"] = _normalised_profiles(_tagged([o.frames["traces"] for o in mods], tags), ref_of)
+    return out
+
+
+def _normalised_profiles(profiles: pd.DataFrame, ref_of: dict) -> pd.DataFrame:
+    """``profiles`` with ``<muscle>_norm`` columns: each envelope over its subject's reference."""
     # the subject's reference looked up once per subject and spread onto the rows by its code (a
     # Series.map over the ~300,000 rows of text took ~70 ms per muscle)
     codes, subjects = pd.factorize(profiles["subject"])
     for muscle in MUSCLES:
         per_subject_ref = np.array([ref_of[(s, muscle)] for s in subjects], dtype=float)
         profiles[f"{muscle}_norm"] = profiles[f"{muscle}_mv"] / per_subject_ref[codes]
-    return {"tracking": tracking, "tracking_phases": tracking_all, "iemg": ie, "profiles": profiles,
-            "references": refs}
+    return profiles
 
 
 def per_subject(df: pd.DataFrame, dv: str, by: list[str]) -> pd.DataFrame:

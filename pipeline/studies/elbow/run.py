@@ -416,7 +416,7 @@ def run_seed_agreement(out_dir: str | Path = "results/elbow", *, options: Engine
         outcomes, status = cohort_outcomes(Path(sessions_root) / f"seed{seed}", seed=seed, options=options,
                                            protocols=("modalities",), n_subjects=n_subjects,
                                            n_repetitions=n_repetitions, simulate=True, keep_recordings=keep_recordings)
-        fr = modality_frames(outcomes)
+        fr = modality_frames(outcomes, profiles=False)  # the agreement needs no phase profiles
         long, _ = iemg_posthoc(per_subject(fr["iemg"], "iemg_s", ["phase", "muscle"]))
         row = seed_agreement_row(long, ref, seed=seed)
         track = per_subject(fr["tracking"], "rmse_deg", [])
