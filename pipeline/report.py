@@ -485,10 +485,10 @@ def write_report(out_dir: str | Path, *, study=None, recordings=None, seed=None,
     Returns the report's path. See :func:`collect_report` for the parameters.
     """
     out = Path(out_dir)
-    html = render_report(collect_report(out, study=study, recordings=recordings, seed=seed, name=name))
-    path = write_text_atomic(out / REPORT_NAME, html)
-    if index:
-        write_index(out.parent)
+    context = collect_report(out, study=study, recordings=recordings, seed=seed, name=name)
+    path = write_text_atomic(out / REPORT_NAME, render_report(context))
+    if index:  # the checkout's state, asked of git once per command (four git processes, issue 15)
+        write_index(out.parent, git=context["provenance"]["git"])
     return path
 
 
@@ -502,9 +502,13 @@ def _index_entry(folder: Path) -> dict:
             "power": (folder / "power.csv").exists()}
 
 
-def write_index(results_dir: str | Path) -> Path:
-    """Write ``results_dir/index.html`` linking every ``<study>/report.html`` under it (relative links)."""
+def write_index(results_dir: str | Path, *, git: dict | None = None) -> Path:
+    """Write ``results_dir/index.html`` linking every ``<study>/report.html`` under it (relative links).
+
+    ``git``: the checkout's :func:`git_state`, when the caller has it already (default: asked here).
+    """
     root = Path(results_dir)
     entries = [_index_entry(p.parent) for p in sorted(root.glob(f"*/{REPORT_NAME}"))]
-    html = _environment().get_template("index.html.j2").render(studies=entries, git=git_state(), version=__version__)
+    git = git_state() if git is None else git
+    html = _environment().get_template("index.html.j2").render(studies=entries, git=git, version=__version__)
     return write_text_atomic(root / INDEX_NAME, html)

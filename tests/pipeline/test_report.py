@@ -121,6 +121,19 @@ def test_index_links_only_folders_with_a_report(tmp_path):
     assert 'href="elbow/report.html"' in html and "demo" not in html
 
 
+def test_a_report_and_its_index_ask_git_once(tmp_path, monkeypatch):
+    """write_report hands the git state of its provenance to the index instead of asking git again."""
+    import pipeline.report as report
+
+    calls = []
+    state = {"commit": "c0ffee" * 6 + "0000", "dirty": True, "branch": "main"}
+    monkeypatch.setattr(report, "git_state", lambda path=None: calls.append(path) or dict(state))
+    write_report(fake_study(tmp_path, "elbow"))
+    assert len(calls) == 1
+    index = (tmp_path / "results" / "index.html").read_text()
+    assert "c0ffeec0ffee" in index and "with uncommitted changes" in index
+
+
 def test_study_file_report_has_no_published_columns_and_hashes_the_recordings(tmp_path):
     data = tmp_path / "sessions"
     write_demo_study(data, n_subjects=2, conditions=("A", "B", "C"), n_repetitions=2, repetition_s=2.0)
