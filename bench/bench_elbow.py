@@ -43,9 +43,12 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-import numpy as np
-from numba import njit
-from scipy.signal import butter, sosfiltfilt
+from rehab_core.startup import no_huge_pages_for_numpy
+
+no_huge_pages_for_numpy()  # before numpy loads, as `rehab` does
+import numpy as np  # noqa: E402
+from numba import njit  # noqa: E402
+from scipy.signal import butter, sosfiltfilt  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
