@@ -43,12 +43,9 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from rehab_core.startup import no_huge_pages_for_numpy
-
-no_huge_pages_for_numpy()  # before numpy loads, as `rehab` does
-import numpy as np  # noqa: E402
-from numba import njit  # noqa: E402
-from scipy.signal import butter, sosfiltfilt  # noqa: E402
+import numpy as np
+from numba import njit
+from scipy.signal import butter, sosfiltfilt
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from pipeline import __version__
 from rehab_core.errors import RehabError, StudyError
-from rehab_core.startup import no_huge_pages_for_numpy, pause_collection, resume_collection
+from rehab_core.startup import pause_collection, resume_collection
 
 #: ``rehab power STUDY``: the study's power analysis, ``module:function`` called as
 #: ``function(out_dir, *, options, seed=, population=, sizes=, n_cohorts=, cohort_seed=) -> dict`` with
@@ -416,7 +416,6 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
 
 
 def main(argv: list[str] | None = None) -> int:
-    no_huge_pages_for_numpy()  # before numpy is imported (rehab_core.startup)
     pause_collection()  # until the work starts (rehab_core.startup): the imports' objects are not scanned
     try:
         return _main(argv)

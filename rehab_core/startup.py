@@ -10,21 +10,13 @@ objects made so far frozen: never scanned again, by this process or by the forke
 which then also leave their inherited memory pages unwritten), and so does the command line when it
 ends. Reference counting frees everything else as usual meanwhile; only garbage with reference cycles
 waits. Nothing computed changes.
-
-The command line also asks numpy, before it is imported, not to advise the kernel to back its large
-arrays with transparent huge pages (:func:`no_huge_pages_for_numpy`, numpy's documented
-``NUMPY_MADVISE_HUGEPAGE`` setting, unless the environment sets it): with the advice, a worker of a
-cold elbow cohort took some 30,000 page faults per subject of seven recordings (the kernel zeroing
-2 MiB pages for arrays that are allocated and freed again), without it about 2,000, and whole cohorts
-used 3-6 % less CPU (docs/performance.md, issue 15). Where to put memory is all it changes.
 """
 
 from __future__ import annotations
 
 import gc
-import os
 
-__all__ = ["pause_collection", "resume_collection", "no_huge_pages_for_numpy"]
+__all__ = ["pause_collection", "resume_collection"]
 
 _PAUSED = False
 
@@ -49,9 +41,3 @@ def resume_collection(*, freeze: bool = False) -> None:
             gc.freeze()
         gc.enable()
         _PAUSED = False
-
-
-def no_huge_pages_for_numpy() -> None:
-    """``NUMPY_MADVISE_HUGEPAGE=0`` unless the environment sets it (read once, when numpy is imported:
-    call this first; forked and spawned workers inherit it)."""
-    os.environ.setdefault("NUMPY_MADVISE_HUGEPAGE", "0")

@@ -86,21 +86,3 @@ def test_the_command_line_leaves_the_collector_on_even_when_the_command_fails(tm
     assert gc.isenabled()
     assert cli.main(["info", str(tmp_path / "missing.mcap")]) == 2
     assert gc.isenabled()
-
-
-@pytest.mark.parametrize("setting, advised", [(None, "False"), ("1", "True")])
-def test_the_command_line_asks_numpy_for_no_huge_pages_unless_the_environment_says(tmp_path, setting, advised):
-    """``rehab`` sets ``NUMPY_MADVISE_HUGEPAGE=0`` before numpy is imported (rehab_core.startup), and
-    keeps a value the environment gives; numpy reports the advice it then uses."""
-    import subprocess
-
-    code = ("import sys; from pipeline import cli; cli.main(['info', sys.argv[1]]); import numpy; "
-            "get = getattr(numpy._core.multiarray, '_get_madvise_hugepage', None); print(get() if get else 'n/a')")
-    env = {k: v for k, v in os.environ.items() if k != "NUMPY_MADVISE_HUGEPAGE"}
-    if setting is not None:
-        env["NUMPY_MADVISE_HUGEPAGE"] = setting
-    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "missing.mcap")], capture_output=True, text=True,
-                         env=env, timeout=120).stdout.split()
-    if out[-1:] == ["n/a"]:
-        pytest.skip("this numpy does not report its huge-page advice")
-    assert out[-1:] == [advised]
