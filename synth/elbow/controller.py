@@ -99,23 +99,31 @@ def beta_trajectory(t_s: np.ndarray, *, p0_rad: float = 0.0, p2_s: float = 0.0, 
     ndarray, shape (n,)
         Reference angle, rad.
     """
-    t = np.asarray(t_s, dtype=float)
-    p1 = beta_p1(a0_rad=a0_rad, p2_s=p2_s, p3=p3, p4_s=p4_s, p5=p5)
-    inside = (t >= p2_s) & (t <= p4_s)
-    tc = np.clip(t, p2_s, p4_s)
-    return np.where(inside, p0_rad + p1 * (tc - p2_s) ** p3 * (p4_s - tc) ** p5, p0_rad)
+    return beta_trajectory_with_velocity(t_s, p0_rad=p0_rad, p2_s=p2_s, p3=p3, p4_s=p4_s, p5=p5, a0_rad=a0_rad)[0]
 
 
 def beta_trajectory_velocity(t_s: np.ndarray, *, p0_rad: float = 0.0, p2_s: float = 0.0, p3: float = 5.0,
                              p4_s: float = 8.0, p5: float = 5.0, a0_rad: float = math.pi / 2) -> np.ndarray:
     """Time derivative of :func:`beta_trajectory` (eq. 13 differentiated), rad/s."""
+    return beta_trajectory_with_velocity(t_s, p0_rad=p0_rad, p2_s=p2_s, p3=p3, p4_s=p4_s, p5=p5, a0_rad=a0_rad)[1]
+
+
+def beta_trajectory_with_velocity(t_s: np.ndarray, *, p0_rad: float = 0.0, p2_s: float = 0.0, p3: float = 5.0,
+                                  p4_s: float = 8.0, p5: float = 5.0, a0_rad: float = math.pi / 2,
+                                  ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`beta_trajectory` (eq. 13) and its time derivative, sharing the powers ``(t - P2)**P3`` and ``(P4 - t)**P5``.
+
+    ``d theta_r / dt = P1 (P3 u**(P3 - 1) v**P5 - P5 u**P3 v**(P5 - 1))``, ``u = t - P2``, ``v = P4 - t``.
+    """
     t = np.asarray(t_s, dtype=float)
     p1 = beta_p1(a0_rad=a0_rad, p2_s=p2_s, p3=p3, p4_s=p4_s, p5=p5)
     inside = (t >= p2_s) & (t <= p4_s)
     tc = np.clip(t, p2_s, p4_s)
     u, v = tc - p2_s, p4_s - tc
-    d = p1 * (p3 * u ** (p3 - 1) * v ** p5 - p5 * u ** p3 * v ** (p5 - 1))
-    return np.where(inside, d, 0.0)
+    u_p3, v_p5 = u ** p3, v ** p5
+    angle = np.where(inside, p0_rad + p1 * u_p3 * v_p5, p0_rad)
+    d = p1 * (p3 * u ** (p3 - 1) * v_p5 - p5 * u_p3 * v ** (p5 - 1))
+    return angle, np.where(inside, d, 0.0)
 
 
 def minimum_jerk(t_s: np.ndarray, *, start_rad: float, stop_rad: float, duration_s: float) -> np.ndarray:

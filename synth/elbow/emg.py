@@ -16,21 +16,27 @@ envelope proportional to activation (mean of ``|a n|`` is ``a sqrt(2/pi)`` for u
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import sosfilt, sosfiltfilt
+from scipy.signal import sosfiltfilt
 
 from numba import njit
 
 from rehab_core.filters import butter_sos
 
+from synth.elbow.noise_filters import normal_from_standard, sosfilt_tail
 from synth.elbow.params import load_params
 
 
 def band_limited_noise(rng: np.random.Generator, n: int, fs_hz: float, *, low_hz: float, high_hz: float) -> np.ndarray:
     """Unit-variance Gaussian noise shaped by a 4th-order Butterworth band-pass, shape (n,)."""
-    white = rng.standard_normal(n + 2000)
     sos = butter_sos(4, [low_hz, min(high_hz, 0.49 * fs_hz)], "bandpass", fs_hz)
-    shaped = sosfilt(sos, white)[2000:]  # drop the filter's start-up transient
-    return shaped / shaped.std()
+    return _filtered_unit_noise(rng, n, sos)
+
+
+def _filtered_unit_noise(rng: np.random.Generator, n: int, sos: np.ndarray) -> np.ndarray:
+    """``n + 2000`` standard normals through ``sos``, the filter's start-up transient (2000) dropped, scaled to unit variance."""
+    shaped = sosfilt_tail(sos, rng.standard_normal(n + 2000), 2000)
+    shaped /= shaped.std()
+    return shaped
 
 
 def simulate_emg(activation: np.ndarray, fs_hz: float, *, gain_mv: float, rng: np.random.Generator,
@@ -62,18 +68,23 @@ def simulate_emg(activation: np.ndarray, fs_hz: float, *, gain_mv: float, rng: n
 
 def _electrode_parts(activation, fs_hz, *, gain_mv, rng, velocity_rad_s, emg):
     """(the muscle's own signal, baseline noise + motion artefact) of one electrode, both in mV."""
-    h = emg if emg is not None else load_params("human")
     a = np.asarray(activation, dtype=float)
-    n = a.size
+    carrier, baseline, slow, artefact_mv_per_rad_s = _electrode_noises(a.size, fs_hz, rng=rng, emg=emg)
+    speed = np.abs(velocity_rad_s) if velocity_rad_s is not None else np.zeros(a.size)
+    return gain_mv * a * carrier, baseline + artefact_mv_per_rad_s * speed * slow
+
+
+def _electrode_noises(n, fs_hz, *, rng, emg):
+    """One electrode's draws, in order: the unit band-limited carrier, the baseline noise (mV), the unit artefact process.
+
+    Also returns the artefact's mV per rad/s. The baseline is drawn as standard normals and scaled
+    (:func:`synth.elbow.noise_filters.normal_from_standard`), the same numbers as ``rng.normal``.
+    """
+    h = emg if emg is not None else load_params("human")
     carrier = band_limited_noise(rng, n, fs_hz, low_hz=float(h["emg.band_low_hz"]), high_hz=float(h["emg.band_high_hz"]))
-    baseline = rng.normal(0.0, float(h["emg.baseline_noise_mv"]), n)
-    slow = rng.standard_normal(n + 2000)
-    sos = butter_sos(2, float(h["emg.artefact_cutoff_hz"]), "lowpass", fs_hz)
-    slow = sosfilt(sos, slow)[2000:]
-    slow /= slow.std()
-    speed = np.abs(velocity_rad_s) if velocity_rad_s is not None else np.zeros(n)
-    artefact = float(h["emg.artefact_mv_per_rad_s"]) * speed * slow
-    return gain_mv * a * carrier, baseline + artefact
+    baseline = normal_from_standard(rng.standard_normal(n), 0.0, float(h["emg.baseline_noise_mv"]))
+    slow = _filtered_unit_noise(rng, n, butter_sos(2, float(h["emg.artefact_cutoff_hz"]), "lowpass", fs_hz))
+    return carrier, baseline, slow, float(h["emg.artefact_mv_per_rad_s"])
 
 
 def block_electrode_factors(rng: np.random.Generator, *, emg: dict | None = None) -> tuple[float, float]:
@@ -118,12 +129,34 @@ def electrode_pair_emg(activation_biceps: np.ndarray, activation_triceps: np.nda
         This block's factor on all the muscle signal each electrode records (its own muscle and the
         crosstalk; :func:`block_electrode_factors`), not on the amplifier noise or the motion artefact.
     """
-    own_b, rest_b = _electrode_parts(activation_biceps, fs_hz, gain_mv=gains_mv[0], rng=rng,
-                                     velocity_rad_s=velocity_rad_s, emg=emg)
-    own_t, rest_t = _electrode_parts(activation_triceps, fs_hz, gain_mv=gains_mv[1], rng=rng,
-                                     velocity_rad_s=velocity_rad_s, emg=emg)
-    f_b, f_t = electrode_factors
-    return f_b * (own_b + crosstalk[0] * own_t) + rest_b, f_t * (own_t + crosstalk[1] * own_b) + rest_t
+    a_b = np.asarray(activation_biceps, dtype=float)
+    a_t = np.asarray(activation_triceps, dtype=float)
+    carrier_b, baseline_b, slow_b, artefact_gain = _electrode_noises(a_b.size, fs_hz, rng=rng, emg=emg)
+    carrier_t, baseline_t, slow_t, _ = _electrode_noises(a_t.size, fs_hz, rng=rng, emg=emg)
+    speed = np.abs(velocity_rad_s) if velocity_rad_s is not None else np.zeros(a_b.size)
+    return _mix_pair(a_b, a_t, carrier_b, carrier_t, baseline_b, baseline_t, slow_b, slow_t, speed, artefact_gain,
+                     float(gains_mv[0]), float(gains_mv[1]), float(crosstalk[0]), float(crosstalk[1]),
+                     float(electrode_factors[0]), float(electrode_factors[1]))
+
+
+@njit(cache=True, error_model="numpy")
+def _mix_pair(a_b, a_t, carrier_b, carrier_t, baseline_b, baseline_t, slow_b, slow_t, speed, artefact_gain, g_b, g_t,
+              x_b, x_t, f_b, f_t):
+    """Both electrodes' raw signals from their draws, in one pass: the operations of :func:`_electrode_parts`.
+
+    ``own = g a n``, ``rest = baseline + artefact_gain |v| slow``, ``raw_b = f_b (own_b + x_b own_t) + rest_b``
+    (and the same with b and t swapped), each in numpy's order of evaluation, so the same bytes.
+    """
+    n = a_b.size
+    raw_b = np.empty(n)
+    raw_t = np.empty(n)
+    for i in range(n):
+        own_b = g_b * a_b[i] * carrier_b[i]
+        own_t = g_t * a_t[i] * carrier_t[i]
+        art = artefact_gain * speed[i]
+        raw_b[i] = f_b * (own_b + x_b * own_t) + (baseline_b[i] + art * slow_b[i])
+        raw_t[i] = f_t * (own_t + x_t * own_b) + (baseline_t[i] + art * slow_t[i])
+    return raw_b, raw_t
 
 
 @njit(cache=True, error_model="numpy")

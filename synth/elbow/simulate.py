@@ -20,15 +20,13 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 from numba import njit
-from scipy.signal import lfilter
 
 from pipeline.io.profile import unit_from_name
 from pipeline.io.session import Session, new_metadata
 from synth.elbow.controller import (
     Modality,
     ModalityGains,
-    beta_trajectory,
-    beta_trajectory_velocity,
+    beta_trajectory_with_velocity,
     compensation_torque_n_m,
     friction_feedforward_n_m,
     impedance_torque_n_m,
@@ -52,6 +50,7 @@ from synth.elbow.human import (
     passive_elbow_torque_n_m,
     prior_feedforward_n_m,
 )
+from synth.elbow.noise_filters import first_order_lowpass, normal_from_standard
 from synth.elbow.params import load_params
 from synth.elbow.plant import (
     coupling_torque_n_m,
@@ -531,10 +530,21 @@ def block_cocontraction_scale(rng: np.random.Generator, *, human: dict | None = 
 
 def motor_noise(rng: np.random.Generator, n: int, *, cutoff_hz: float, fs_hz: float = FS_HZ) -> np.ndarray:
     """Unit-variance first-order low-passed Gaussian noise (the motor-command noise process), shape (n,)."""
+    return _unit_lowpass(rng.standard_normal(n), cutoff_hz=cutoff_hz, fs_hz=fs_hz)
+
+
+def _unit_lowpass(white: np.ndarray, *, cutoff_hz: float, fs_hz: float) -> np.ndarray:
+    """White noise through the first-order low-pass of :func:`motor_noise`, rescaled to unit variance."""
     beta = 1.0 - math.exp(-2.0 * math.pi * cutoff_hz / fs_hz)
-    white = rng.standard_normal(n)
-    y = lfilter([beta], [1.0, beta - 1.0], white)
-    return y * math.sqrt((2.0 - beta) / beta)
+    return first_order_lowpass(white, beta, math.sqrt((2.0 - beta) / beta))
+
+
+def _padded(x: np.ndarray, n_pre: int, fill=None, dtype=np.float64) -> np.ndarray:
+    """``x`` after ``n_pre`` samples of ``fill`` (default: its first value), as a new array of ``dtype``."""
+    out = np.empty(n_pre + len(x), dtype)
+    out[:n_pre] = x[0] if fill is None else fill
+    out[n_pre:] = x
+    return out
 
 
 class KernelResult(NamedTuple):
@@ -583,19 +593,20 @@ def run_trial(setup: TrialSetup, *, reference: np.ndarray, rng: np.random.Genera
     rep_len = n if rep_len is None else int(rep_len)
     if ff_index is None:
         ff_index = np.arange(n) % rep_len
-    pad = lambda x: np.concatenate([np.full(n_pre, x[0]), x]).astype(np.float64)  # noqa: E731
-    zpad = lambda x: np.concatenate([np.zeros(n_pre), x]).astype(np.float64)  # noqa: E731
-    ref_p, tgt_p, plan_p = pad(reference), pad(target), pad(plan)
-    tvel_p, pvel_p = zpad(target_velocity), zpad(plan_velocity)
-    idx_p = np.concatenate([np.zeros(n_pre, np.int64), np.clip(np.asarray(ff_index), 0, rep_len - 1)]).astype(np.int64)
-    topen_p = pad(tau_open) if tau_open is not None else np.zeros(n + n_pre)
+    ref_p, tgt_p, plan_p = _padded(reference, n_pre), _padded(target, n_pre), _padded(plan, n_pre)
+    tvel_p, pvel_p = _padded(target_velocity, n_pre, 0.0), _padded(plan_velocity, n_pre, 0.0)
+    idx_p = _padded(np.clip(np.asarray(ff_index), 0, rep_len - 1), n_pre, 0, np.int64)
+    topen_p = _padded(tau_open, n_pre) if tau_open is not None else np.zeros(n + n_pre)
     text_p = (np.concatenate([np.full(SUBSTEPS * n_pre, tau_ext[0]), tau_ext]) if tau_ext is not None
               else np.zeros(SUBSTEPS * (n + n_pre)))
     m = n + n_pre
-    lc_noise = rng.normal(0.0, float(d["load_cell.noise_n_m"]), SUBSTEPS * m)
+    # the load cell's normal draws and the two motor-noise processes' (motor_noise) in one call, in the
+    # same order: the same numbers as rng.normal(0, sd, 5 m) and two motor_noise(rng, m) calls
+    z = rng.standard_normal((SUBSTEPS + 2) * m)
+    lc_noise = normal_from_standard(z[:SUBSTEPS * m], 0.0, float(d["load_cell.noise_n_m"]))
     cutoff = float(h["population.motor_noise_cutoff_hz"])
-    noise_f = motor_noise(rng, m, cutoff_hz=cutoff)
-    noise_t = motor_noise(rng, m, cutoff_hz=cutoff)
+    noise_f = _unit_lowpass(z[SUBSTEPS * m:(SUBSTEPS + 1) * m], cutoff_hz=cutoff, fs_hz=FS_HZ)
+    noise_t = _unit_lowpass(z[(SUBSTEPS + 1) * m:], cutoff_hz=cutoff, fs_hz=FS_HZ)
     ff0 = np.zeros(rep_len) if feedforward0 is None else np.asarray(feedforward0, dtype=np.float64)
     prior = ff0 if feedforward_prior is None else np.asarray(feedforward_prior, dtype=np.float64)
     # the parameters as a tuple, not an array: the compiled loop then holds them as constants and hoists
@@ -650,7 +661,7 @@ def repetition_reference(n_repetitions: int, *, protocol: dict | None = None) ->
               p4_s=pr["beta_trajectory.p4_s"], p5=pr["beta_trajectory.p5"], a0_rad=pr["beta_trajectory.a0_rad"])
     rep_len = int(round(kw["p4_s"] * FS_HZ))
     t = np.arange(rep_len) / FS_HZ
-    one, one_v = beta_trajectory(t, **kw), beta_trajectory_velocity(t, **kw)
+    one, one_v = beta_trajectory_with_velocity(t, **kw)
     return np.tile(one, n_repetitions), np.tile(one_v, n_repetitions), rep_len
 
 
@@ -695,8 +706,9 @@ def repetition_plans(n_repetitions: int, subject: Subject, rng: np.random.Genera
         lag = float(np.clip(habit + sd_t * rng.standard_normal(), -lim_t, lim_t))
         habit -= alpha * lag
         amp = float(amp_block * np.clip(1.0 + sd_a * rng.standard_normal(), 1.0 - lim_a, 1.0 + lim_a))
-        plans.append(kw["p0_rad"] + amp * (beta_trajectory(t - lag, **kw) - kw["p0_rad"]))
-        vels.append(amp * beta_trajectory_velocity(t - lag, **kw))
+        angle, velocity = beta_trajectory_with_velocity(t - lag, **kw)
+        plans.append(kw["p0_rad"] + amp * (angle - kw["p0_rad"]))
+        vels.append(amp * velocity)
         idx.append(np.clip(np.arange(rep_len) - int(round(lag * FS_HZ)), 0, rep_len - 1))
         devs.append({"lag_s": lag, "amplitude": amp})
     return np.concatenate(plans), np.concatenate(vels), np.concatenate(idx).astype(np.int64), devs
