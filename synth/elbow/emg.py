@@ -23,6 +23,7 @@ from numba import njit
 from rehab_core.filters import butter_sos
 
 from synth.elbow.noise_filters import normal_from_standard, sosfilt_tail
+from synth.elbow.normal_draws import standard_normal
 from synth.elbow.params import load_params
 
 
@@ -34,7 +35,7 @@ def band_limited_noise(rng: np.random.Generator, n: int, fs_hz: float, *, low_hz
 
 def _filtered_unit_noise(rng: np.random.Generator, n: int, sos: np.ndarray) -> np.ndarray:
     """``n + 2000`` standard normals through ``sos``, the filter's start-up transient (2000) dropped, scaled to unit variance."""
-    shaped = sosfilt_tail(sos, rng.standard_normal(n + 2000), 2000)
+    shaped = sosfilt_tail(sos, standard_normal(rng, n + 2000), 2000)
     shaped /= shaped.std()
     return shaped
 
@@ -77,12 +78,13 @@ def _electrode_parts(activation, fs_hz, *, gain_mv, rng, velocity_rad_s, emg):
 def _electrode_noises(n, fs_hz, *, rng, emg):
     """One electrode's draws, in order: the unit band-limited carrier, the baseline noise (mV), the unit artefact process.
 
-    Also returns the artefact's mV per rad/s. The baseline is drawn as standard normals and scaled
-    (:func:`synth.elbow.noise_filters.normal_from_standard`), the same numbers as ``rng.normal``.
+    Also returns the artefact's mV per rad/s. The draws are compiled (:func:`synth.elbow.normal_draws.standard_normal`)
+    and the baseline scaled from standard normals (:func:`synth.elbow.noise_filters.normal_from_standard`): the same
+    numbers as ``rng.standard_normal`` and ``rng.normal``.
     """
     h = emg if emg is not None else load_params("human")
     carrier = band_limited_noise(rng, n, fs_hz, low_hz=float(h["emg.band_low_hz"]), high_hz=float(h["emg.band_high_hz"]))
-    baseline = normal_from_standard(rng.standard_normal(n), 0.0, float(h["emg.baseline_noise_mv"]))
+    baseline = normal_from_standard(standard_normal(rng, n), 0.0, float(h["emg.baseline_noise_mv"]))
     slow = _filtered_unit_noise(rng, n, butter_sos(2, float(h["emg.artefact_cutoff_hz"]), "lowpass", fs_hz))
     return carrier, baseline, slow, float(h["emg.artefact_mv_per_rad_s"])
 

@@ -51,6 +51,7 @@ from synth.elbow.human import (
     prior_feedforward_n_m,
 )
 from synth.elbow.noise_filters import first_order_lowpass, normal_from_standard
+from synth.elbow.normal_draws import standard_normal
 from synth.elbow.params import load_params
 from synth.elbow.plant import (
     coupling_torque_n_m,
@@ -530,7 +531,7 @@ def block_cocontraction_scale(rng: np.random.Generator, *, human: dict | None = 
 
 def motor_noise(rng: np.random.Generator, n: int, *, cutoff_hz: float, fs_hz: float = FS_HZ) -> np.ndarray:
     """Unit-variance first-order low-passed Gaussian noise (the motor-command noise process), shape (n,)."""
-    return _unit_lowpass(rng.standard_normal(n), cutoff_hz=cutoff_hz, fs_hz=fs_hz)
+    return _unit_lowpass(standard_normal(rng, n), cutoff_hz=cutoff_hz, fs_hz=fs_hz)
 
 
 def _unit_lowpass(white: np.ndarray, *, cutoff_hz: float, fs_hz: float) -> np.ndarray:
@@ -601,8 +602,9 @@ def run_trial(setup: TrialSetup, *, reference: np.ndarray, rng: np.random.Genera
               else np.zeros(SUBSTEPS * (n + n_pre)))
     m = n + n_pre
     # the load cell's normal draws and the two motor-noise processes' (motor_noise) in one call, in the
-    # same order: the same numbers as rng.normal(0, sd, 5 m) and two motor_noise(rng, m) calls
-    z = rng.standard_normal((SUBSTEPS + 2) * m)
+    # same order (compiled, synth.elbow.normal_draws): the same numbers as rng.normal(0, sd, 5 m) and two
+    # motor_noise(rng, m) calls
+    z = standard_normal(rng, (SUBSTEPS + 2) * m)
     lc_noise = normal_from_standard(z[:SUBSTEPS * m], 0.0, float(d["load_cell.noise_n_m"]))
     cutoff = float(h["population.motor_noise_cutoff_hz"])
     noise_f = _unit_lowpass(z[SUBSTEPS * m:(SUBSTEPS + 1) * m], cutoff_hz=cutoff, fs_hz=FS_HZ)
