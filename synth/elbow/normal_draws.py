@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import config, njit, types
 from numba.extending import intrinsic
 
 from synth.elbow.ziggurat_tables import FI, KI, WI
@@ -117,7 +117,11 @@ def _agrees_with_numpy() -> bool:
 
 
 def standard_normal(rng: np.random.Generator, n: int) -> np.ndarray:
-    """``rng.standard_normal(n)``: the same numbers and the same state after, faster for a PCG64 generator."""
-    if type(rng) is not np.random.Generator or type(rng.bit_generator) is not np.random.PCG64 or not _agrees_with_numpy():
+    """``rng.standard_normal(n)``: the same numbers and the same state after, faster for a PCG64 generator.
+
+    numpy's own draws for other bit generators, and with ``NUMBA_DISABLE_JIT`` (the 128-bit product is an
+    LLVM intrinsic, which pure Python has not got).
+    """
+    if config.DISABLE_JIT or type(rng) is not np.random.Generator or type(rng.bit_generator) is not np.random.PCG64 or not _agrees_with_numpy():
         return rng.standard_normal(n)
     return _compiled_draws(rng, n)
