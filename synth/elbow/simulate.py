@@ -529,13 +529,8 @@ def block_cocontraction_scale(rng: np.random.Generator, *, human: dict | None = 
     return float(math.exp(float(np.clip(sd * rng.standard_normal(), -lim, lim))))
 
 
-def motor_noise(rng: np.random.Generator, n: int, *, cutoff_hz: float, fs_hz: float = FS_HZ) -> np.ndarray:
-    """Unit-variance first-order low-passed Gaussian noise (the motor-command noise process), shape (n,)."""
-    return _unit_lowpass(standard_normal(rng, n), cutoff_hz=cutoff_hz, fs_hz=fs_hz)
-
-
-def _unit_lowpass(white: np.ndarray, *, cutoff_hz: float, fs_hz: float) -> np.ndarray:
-    """White noise through the first-order low-pass of :func:`motor_noise`, rescaled to unit variance."""
+def motor_noise(white: np.ndarray, *, cutoff_hz: float, fs_hz: float = FS_HZ) -> np.ndarray:
+    """Unit-variance first-order low-passed Gaussian noise (the motor-command noise process) from standard normals ``white``."""
     beta = 1.0 - math.exp(-2.0 * math.pi * cutoff_hz / fs_hz)
     return first_order_lowpass(white, beta, math.sqrt((2.0 - beta) / beta))
 
@@ -601,14 +596,14 @@ def run_trial(setup: TrialSetup, *, reference: np.ndarray, rng: np.random.Genera
     text_p = (np.concatenate([np.full(SUBSTEPS * n_pre, tau_ext[0]), tau_ext]) if tau_ext is not None
               else np.zeros(SUBSTEPS * (n + n_pre)))
     m = n + n_pre
-    # the load cell's normal draws and the two motor-noise processes' (motor_noise) in one call, in the
-    # same order (compiled, synth.elbow.normal_draws): the same numbers as rng.normal(0, sd, 5 m) and two
-    # motor_noise(rng, m) calls
+    # the load cell's normal draws and the two motor-noise processes' in one call, in the same order
+    # (compiled, synth.elbow.normal_draws): the same numbers as rng.normal(0, sd, 5 m) and two
+    # rng.standard_normal(m) calls
     z = standard_normal(rng, (SUBSTEPS + 2) * m)
     lc_noise = normal_from_standard(z[:SUBSTEPS * m], 0.0, float(d["load_cell.noise_n_m"]))
     cutoff = float(h["population.motor_noise_cutoff_hz"])
-    noise_f = _unit_lowpass(z[SUBSTEPS * m:(SUBSTEPS + 1) * m], cutoff_hz=cutoff, fs_hz=FS_HZ)
-    noise_t = _unit_lowpass(z[(SUBSTEPS + 1) * m:], cutoff_hz=cutoff, fs_hz=FS_HZ)
+    noise_f = motor_noise(z[SUBSTEPS * m:(SUBSTEPS + 1) * m], cutoff_hz=cutoff, fs_hz=FS_HZ)
+    noise_t = motor_noise(z[(SUBSTEPS + 1) * m:], cutoff_hz=cutoff, fs_hz=FS_HZ)
     ff0 = np.zeros(rep_len) if feedforward0 is None else np.asarray(feedforward0, dtype=np.float64)
     prior = ff0 if feedforward_prior is None else np.asarray(feedforward_prior, dtype=np.float64)
     # the parameters as a tuple, not an array: the compiled loop then holds them as constants and hoists
