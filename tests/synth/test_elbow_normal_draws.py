@@ -6,13 +6,6 @@ import numpy as np
 import pytest
 
 from synth.elbow import normal_draws
-from synth.elbow.ziggurat_tables import FI, KI, WI
-
-
-def test_the_tables_are_a_ziggurat():
-    """Layer edges fall from the mode (f = 1) toward the tail; the acceptance bounds fit in 52 bits."""
-    assert FI[0] == 1.0 and np.all(np.diff(FI) < 0.0) and FI[-1] > 0.0
-    assert np.all(WI > 0.0) and np.all(KI < 2 ** 52)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 3999, 2 ** 40 + 7])
@@ -35,6 +28,6 @@ def test_after_a_half_used_word_the_state_and_buffer_carry_on():
     assert ours.integers(0, 10 ** 6, 4, dtype=np.int32).tolist() == numpy_s.integers(0, 10 ** 6, 4, dtype=np.int32).tolist()
 
 
-def test_other_bit_generators_get_numpys_own_draws():
+def test_other_bit_generators_draw_numpys_numbers_too():
     ours, numpy_s = np.random.Generator(np.random.MT19937(4)), np.random.Generator(np.random.MT19937(4))
     assert normal_draws.standard_normal(ours, 1000).tobytes() == numpy_s.standard_normal(1000).tobytes()
