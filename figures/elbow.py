@@ -269,7 +269,7 @@ def posthoc_figure(regenerated: pd.DataFrame, published: pd.DataFrame, /, *, pha
                     ax.text(j, i, "*" if sig else "", ha="center", va="center", color="w", fontsize=8)
         ax.set_xticks(range(k), MODALITIES)
         ax.set_yticks(range(k), MODALITIES)
-        ax.set_title(f"{muscle}, {phase}: lower = regenerated $p_{{unc}}$, upper = paper")
+        ax.set_title(f"{muscle}, {phase}\nlower = regenerated $p_{{unc}}$, upper = paper")
         ax.set_xlabel("modality")
         ax.set_ylabel("modality")
     cb = fig.colorbar(image, ax=axes[0].tolist(), shrink=0.85)
