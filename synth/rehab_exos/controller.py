@@ -22,7 +22,7 @@ CONTROLLERS = ("JTFC1", "JTFC2", "JTFC3")
 CONTROLLER_CODE = {**{name: i for i, name in enumerate(CONTROLLERS)}, "OFF": 3}
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def jtfc1(tau_d_des, tau_d_des_dot, tau_hat, tau_dot_hat, tau_l_hat, tau_d_hat, theta_m_dot_hat, kp, kd,
           motor_inertia, link_inertia, motor_viscous):
     """Eq. 31: desired torque, state feedback and unmodelled-dynamics compensation (Kalman estimates).
@@ -39,7 +39,7 @@ def jtfc1(tau_d_des, tau_d_des_dot, tau_hat, tau_dot_hat, tau_l_hat, tau_d_hat, 
             + motor_viscous * theta_m_dot_hat - tau_d_hat)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def jtfc2(tau_d_des, tau_d_des_dot, tau_s, tau_s_dot, kp, kd, motor_inertia, link_inertia):
     """Eq. 35 (Hashimoto, generalised): desired torque and state feedback only, ``e' = tau_s' - tau^D'``
     as in :func:`jtfc1`."""
@@ -47,7 +47,7 @@ def jtfc2(tau_d_des, tau_d_des_dot, tau_s, tau_s_dot, kp, kd, motor_inertia, lin
     return -(1.0 + ratio) * tau_d_des + kd * (tau_s_dot - tau_d_des_dot) + kp * (tau_s - tau_d_des)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def jtfc3(tau_d_des, tau_s, tau_s_dot, kp, kd):
     """Eq. 37 (Ott et al., passivity based) with ``I_m / I_theta = 1 + kp``:
     ``u_f = -(I_m / I_theta) tau^D - (1 - I_m / I_theta) tau_s - kd tau_s'`` (Table 7 kd on tau_s')."""
@@ -72,7 +72,7 @@ def felt_motor_load(controller: str, kp: np.ndarray, joint: dict) -> dict[str, n
             "coulomb_n_m": joint["static_friction_n_m"] * share}
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def saturate(tau_m, theta_m_dot, gear_ratio, torque_constant, winding_resistance, supply_voltage, max_torque):
     """Eq. 22 at the joint output: ``N k_c (-V - N k_v w) / R < tau_m < N k_c (V - N k_v w) / R``
     (``w`` the motor speed at the output, ``k_v = k_c`` in SI units), and the current limit ``max_torque``."""
@@ -157,7 +157,7 @@ def wall_force(penetration_m, penetration_rate_m_s, *, stiffness_n_per_m, dampin
     return np.where(pen >= 0, np.maximum(f, 0.0), 0.0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def wall_force_scalar(pen, pen_rate, stiffness, damping):
     """Compiled :func:`wall_force` for one sample."""
     if pen < 0.0:

@@ -32,7 +32,7 @@ AXES = np.array([[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0
 GRAVITY_M_S2 = 9.81
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _rot_into(r, axis, angle):
     """The rotation of :func:`rot` written into ``r`` (3, 3)."""
     c, s = math.cos(angle), math.sin(angle)
@@ -49,7 +49,7 @@ def _rot_into(r, axis, angle):
     r[2, 2] = c + z * z * v
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rot(axis, angle):
     """Rotation matrix about the unit vector ``axis`` by ``angle`` (Rodrigues)."""
     r = np.empty((3, 3))
@@ -57,7 +57,7 @@ def rot(axis, angle):
     return r
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _mv(r, v):
     out = np.empty(3)
     for i in range(3):
@@ -65,41 +65,41 @@ def _mv(r, v):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _mm_into(out, a, b):
     for i in range(3):
         for j in range(3):
             out[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _mm(a, b):
     out = np.empty((3, 3))
     _mm_into(out, a, b)
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _cross_s(a0, a1, a2, b0, b1, b2):
     """The cross product ``a x b`` on scalars (no allocation)."""
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _mv_s(r, v0, v1, v2):
     """:func:`_mv` on scalars."""
     return (r[0, 0] * v0 + r[0, 1] * v1 + r[0, 2] * v2, r[1, 0] * v0 + r[1, 1] * v1 + r[1, 2] * v2,
             r[2, 0] * v0 + r[2, 1] * v1 + r[2, 2] * v2)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _mtv_s(r, v0, v1, v2):
     """``r^T v`` on scalars (no allocation)."""
     return (r[0, 0] * v0 + r[1, 0] * v1 + r[2, 0] * v2, r[0, 1] * v0 + r[1, 1] * v1 + r[2, 1] * v2,
             r[0, 2] * v0 + r[1, 2] * v1 + r[2, 2] * v2)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def rnea(q, qd, qdd, mass, com, inertia, upper_arm_m, forearm_m, g, f_ee):
     """Recursive Newton-Euler inverse dynamics of the chain (eq. 16, link side).
 
@@ -181,7 +181,7 @@ def rnea(q, qd, qdd, mass, com, inertia, upper_arm_m, forearm_m, g, f_ee):
     return tau, moment
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def mass_matrix(q, mass, com, inertia, upper_arm_m, forearm_m):
     """Joint-space inertia M(theta) of eq. 16, shape (4, 4), column j = rnea(qdd = e_j), no gravity."""
     m = np.empty((N_JOINTS, N_JOINTS))
@@ -195,21 +195,21 @@ def mass_matrix(q, mass, com, inertia, upper_arm_m, forearm_m):
     return m
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def bias_torque(q, qd, mass, com, inertia, upper_arm_m, forearm_m, g):
     """C(theta, theta_dot) theta_dot + G(theta) of eq. 16, shape (4,)."""
     tau, _ = rnea(q, qd, np.zeros(N_JOINTS), mass, com, inertia, upper_arm_m, forearm_m, g, np.zeros(3))
     return tau
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def gravity_torque(q, mass, com, inertia, upper_arm_m, forearm_m, g):
     """G(theta) of eq. 16 (and the gravity moments through each joint), shapes (4,), (4, 3)."""
     z = np.zeros(N_JOINTS)
     return rnea(q, z, z, mass, com, inertia, upper_arm_m, forearm_m, g, np.zeros(3))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def frames(q, upper_arm_m, forearm_m):
     """World rotation of each link, origin of each joint and the handle position.
 
@@ -234,7 +234,7 @@ def frames(q, upper_arm_m, forearm_m):
     return rots, origins, np.array([p0 + m0, p1 + m1, p2 + m2])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def handle_jacobian(q, upper_arm_m, forearm_m):
     """Linear Jacobian of the handle, shape (3, 4): column j = z_j x (p_ee - o_j) (world frame)."""
     rots, origins, p_ee = frames(q, upper_arm_m, forearm_m)
@@ -246,7 +246,7 @@ def handle_jacobian(q, upper_arm_m, forearm_m):
     return jac
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def point_jacobian(q, link, local_m, upper_arm_m, forearm_m):
     """World position of a point fixed to ``link`` (``local_m`` in its frame) and its linear Jacobian.
 
@@ -260,7 +260,7 @@ def point_jacobian(q, link, local_m, upper_arm_m, forearm_m):
     return point_jacobian_in_frames(rots, origins, link, local_m)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def point_jacobian_in_frames(rots, origins, link, local_m):
     """:func:`point_jacobian` from the link rotations and joint origins of :func:`frames`."""
     m0, m1, m2 = _mv_s(rots[link], local_m[0], local_m[1], local_m[2])
@@ -273,7 +273,7 @@ def point_jacobian_in_frames(rots, origins, link, local_m):
     return p, jac
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def inverse_dynamics_path(q, qd, qdd, mass, com, inertia, upper_arm_m, forearm_m, g):
     """M q'' + C q' + G along a path (eq. 16 applied sample by sample), shape (n, 4)."""
     out = np.empty(q.shape)
@@ -399,7 +399,7 @@ def natural_frequency_hz(k_n_m_per_rad, link_inertia_kg_m2, motor_inertia_kg_m2)
     return np.sqrt(np.asarray(k_n_m_per_rad, dtype=float) / reduced) / (2 * np.pi)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def mass_matrix_jacobian(q, mass, com, inertia, upper_arm_m, forearm_m):
     """M(theta) as sum_i m_i Jv_i^T Jv_i + Jw_i^T R_i I_i R_i^T Jw_i (centre-of-mass Jacobians), shape (4, 4).
 

@@ -50,7 +50,7 @@ def ann_residual_fraction() -> float:
     return math.sqrt(max(0.0, 1.0 - r * r))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def crosstalk(moment, joint, lookup):
     """``S(phi) |M_na|`` for the moment through ``joint`` (link frame, shape (3,)); returns (value, phi)."""
     e1 = PLANE_BASES[joint, 0]

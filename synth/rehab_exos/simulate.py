@@ -29,7 +29,8 @@ import numba
 import numpy as np
 
 from synth.rehab_exos.controller import jtfc1, jtfc2, jtfc3, saturate, wall_force_scalar
-from synth.rehab_exos.dynamics import AXES, frames, handle_jacobian, mass_matrix_jacobian, point_jacobian_in_frames, rnea
+from synth.rehab_exos.dynamics import (AXES, _cross_s, _mtv_s, _mv_s, frames, handle_jacobian, mass_matrix_jacobian,
+                                      rnea)
 from synth.rehab_exos.sensor import crosstalk
 
 N = 4
@@ -38,7 +39,7 @@ OUT_JOINT = ("theta", "theta_m", "tau_meas", "tau_true", "tau_m", "tau_human", "
 OUT_CART = ("ee", "force_hand", "force_des")
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def kinematic_error(theta_m, amplitude_rad, gear):
     """Harmonic-drive kinematic error (rad at the output): twice per wave-generator turn,
     ``a sin(2 N theta_m)`` with ``theta_m`` the motor angle at the output and ``N`` the gear ratio
@@ -47,7 +48,7 @@ def kinematic_error(theta_m, amplitude_rad, gear):
     return amplitude_rad * math.sin(2.0 * gear * theta_m)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def kinematic_error_slope(theta_m, amplitude_rad, gear):
     """``d e / d theta_m`` of :func:`kinematic_error`: the output turns ``1 + e'`` times the motor (at the
     output), so the elastic torque reaches the motor ``1 + e'`` times as large (virtual work; the gear
@@ -55,7 +56,7 @@ def kinematic_error_slope(theta_m, amplitude_rad, gear):
     return 2.0 * gear * amplitude_rad * math.cos(2.0 * gear * theta_m)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def grip_torque(q, qd, r_ref, k_grip, b_grip, upper_arm_m, forearm_m):
     """Joint torques of the grip holding the handle's orientation: ``Jw^T (k e - b w)``, with ``e`` the
     small-angle rotation from the forearm link's orientation to ``r_ref`` and ``w`` its angular velocity."""
@@ -73,7 +74,7 @@ def grip_torque(q, qd, r_ref, k_grip, b_grip, upper_arm_m, forearm_m):
     return zs @ m
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def cuff_torques(th, thd, qh, qhd, arm_pt, grip_pt, k_arm, b_arm, k_grip, b_grip, upper_arm_m, forearm_m, offset):
     """Joint torques of the arm cuff and the grip, each a spring-damper between the same point of
     the arm and of the exoskeleton (``arm_pt`` on link 3, ``grip_pt`` on link 4, link frames); the
@@ -84,27 +85,77 @@ def cuff_torques(th, thd, qh, qhd, arm_pt, grip_pt, k_arm, b_arm, k_grip, b_grip
     through each joint of the exoskeleton (the convention of :func:`synth.rehab_exos.dynamics.rnea`:
     what the joint transmits onto its link, link frame, shape (4, 3); its axial part is -J_e^T f).
     """
-    on_exo = np.zeros(N)
-    on_arm = np.zeros(N)
-    moments = np.zeros((N, 3))
-    rots_e, org_e, _ = frames(th, upper_arm_m, forearm_m)
-    rots_h, org_h, _ = frames(qh, upper_arm_m, forearm_m)
-    for link, pt, kk, bb in ((2, arm_pt, k_arm, b_arm), (3, grip_pt, k_grip, b_grip)):
-        p_e, j_e = point_jacobian_in_frames(rots_e, org_e, link, pt)
-        p_h, j_h = point_jacobian_in_frames(rots_h, org_h, link, pt)
-        f = kk * (p_h + offset - p_e) + bb * (j_h @ qhd - j_e @ thd)
-        on_exo += j_e.T @ f
-        on_arm -= j_h.T @ f
-        for i in range(link + 1):
-            r = p_e - org_e[i]
-            m_w = np.array([r[1] * f[2] - r[2] * f[1], r[2] * f[0] - r[0] * f[2], r[0] * f[1] - r[1] * f[0]])
-            m_i = rots_e[i].T @ m_w
-            for a in range(3):  # no slice assignment: numba would compile its shape-mismatch message
-                moments[i, a] -= m_i[a]  # (about a second per process on a fresh clone); same values
+    on_exo, on_arm, moments = np.empty(N), np.empty(N), np.empty((N, 3))
+    cuff_torques_into(th, thd, qh, qhd, arm_pt, grip_pt, k_arm, b_arm, k_grip, b_grip, upper_arm_m, forearm_m, offset,
+                      on_exo, on_arm, moments)
     return on_exo, on_arm, moments
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
+def _point_jacobian_into(jac, rots, origins, link, p0, p1, p2):
+    """Column j = z_j x (p - o_j) of the point ``p`` on ``link`` into ``jac`` (3, 4), zero beyond ``link``
+    (:func:`synth.rehab_exos.dynamics.point_jacobian_in_frames` without allocating)."""
+    for j in range(N):
+        if j <= link:
+            z0, z1, z2 = _mv_s(rots[j], AXES[j, 0], AXES[j, 1], AXES[j, 2])
+            jac[0, j], jac[1, j], jac[2, j] = _cross_s(z0, z1, z2, p0 - origins[j, 0], p1 - origins[j, 1],
+                                                       p2 - origins[j, 2])
+        else:
+            jac[0, j] = jac[1, j] = jac[2, j] = 0.0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def cuff_torques_into(th, thd, qh, qhd, arm_pt, grip_pt, k_arm, b_arm, k_grip, b_grip, upper_arm_m, forearm_m, offset,
+                      on_exo, on_arm, moments):
+    """:func:`cuff_torques` written into ``on_exo`` (4,), ``on_arm`` (4,) and ``moments`` (4, 3), on scalars.
+
+    The products of the Jacobians are summed in the order the BLAS calls of the array form summed them
+    on this machine (``J v`` as (j0 + j2) + (j1 + j3), ``J^T f`` and ``R^T m`` left to right; checked
+    bit for bit against the array form on random inputs), so the recordings keep their bytes.
+    """
+    for i in range(N):
+        on_exo[i] = on_arm[i] = 0.0
+        moments[i, 0] = moments[i, 1] = moments[i, 2] = 0.0
+    rots_e, org_e, _ = frames(th, upper_arm_m, forearm_m)
+    rots_h, org_h, _ = frames(qh, upper_arm_m, forearm_m)
+    j_e, j_h, f = np.empty((3, N)), np.empty((3, N)), np.empty(3)
+    for link in (2, 3):
+        pt, kk, bb = (arm_pt, k_arm, b_arm) if link == 2 else (grip_pt, k_grip, b_grip)
+        m0, m1, m2 = _mv_s(rots_e[link], pt[0], pt[1], pt[2])
+        pe0, pe1, pe2 = org_e[link, 0] + m0, org_e[link, 1] + m1, org_e[link, 2] + m2
+        m0, m1, m2 = _mv_s(rots_h[link], pt[0], pt[1], pt[2])
+        ph0, ph1, ph2 = org_h[link, 0] + m0, org_h[link, 1] + m1, org_h[link, 2] + m2
+        _point_jacobian_into(j_e, rots_e, org_e, link, pe0, pe1, pe2)
+        _point_jacobian_into(j_h, rots_h, org_h, link, ph0, ph1, ph2)
+        for a in range(3):
+            v_h = (j_h[a, 0] * qhd[0] + j_h[a, 2] * qhd[2]) + (j_h[a, 1] * qhd[1] + j_h[a, 3] * qhd[3])
+            v_e = (j_e[a, 0] * thd[0] + j_e[a, 2] * thd[2]) + (j_e[a, 1] * thd[1] + j_e[a, 3] * thd[3])
+            p_h = ph0 if a == 0 else (ph1 if a == 1 else ph2)
+            p_e = pe0 if a == 0 else (pe1 if a == 1 else pe2)
+            f[a] = kk * (p_h + offset[a] - p_e) + bb * (v_h - v_e)
+        for j in range(N):
+            on_exo[j] += j_e[0, j] * f[0] + j_e[1, j] * f[1] + j_e[2, j] * f[2]
+            on_arm[j] -= j_h[0, j] * f[0] + j_h[1, j] * f[1] + j_h[2, j] * f[2]
+        for i in range(link + 1):
+            r0, r1, r2 = pe0 - org_e[i, 0], pe1 - org_e[i, 1], pe2 - org_e[i, 2]
+            m0, m1, m2 = _mtv_s(rots_e[i], r1 * f[2] - r2 * f[1], r2 * f[0] - r0 * f[2], r0 * f[1] - r1 * f[0])
+            moments[i, 0] -= m0  # no slice assignment: numba would compile its shape-mismatch message
+            moments[i, 1] -= m1
+            moments[i, 2] -= m2
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _gravity_crosstalk(g_mom, lookup, ann_resid, x_g, x_g_left):
+    """The gravity part of each sensor's cross-talk, ``x_g = S(phi_g) |M_g|``, and what the ANN leaves of it,
+    ``sqrt(1 - R^2) x_g cos(2 phi_g)``, into ``x_g`` and ``x_g_left`` (J3, without the sensor, is skipped)."""
+    for i in range(N):
+        if i != 2:
+            xg, phi_g = crosstalk(g_mom[i], i, lookup)
+            x_g[i] = xg
+            x_g_left[i] = ann_resid * xg * math.cos(2.0 * phi_g)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def simulate_loop(n_steps, dt, n_sub, rb_every, q0,
                   mass, com, inertia, upper_arm_m, forearm_m, g,
                   k, c, im, bm, tau_a, w_fric, gear, kin_err, kc, res, volt, tmax, enc_step, link_bar,
@@ -173,15 +224,34 @@ def simulate_loop(n_steps, dt, n_sub, rb_every, q0,
     arm_pt[2] = -arm_cuff_m
     grip_pt = np.zeros(3)
     grip_pt[2] = -forearm_m
+    # the loop's per-period arrays, allocated once (every element is written before it is read, or reset)
+    thm_meas = np.empty(N)
+    tau_meas = np.empty(N)
+    tau_true = np.empty(N)
+    ke0 = np.empty(N)  # e(theta_m) at the period's start, used again by the first substep
+    xt = np.zeros(N)  # J3 (no strain-gauge sensor) stays 0
+    tau_g_ex = np.empty(N)
+    pr = np.empty(3)
+    pk = np.empty(6)
+    tau_des = np.empty(N)
+    f_des = np.empty(3)
+    tau_des_dot = np.empty(N)
+    tau_m = np.empty(N)
+    tau_h_joint = np.empty(N)
+    rhs_h = np.empty(N)
+    vel = np.empty(N)
+    acl = np.empty(N)
+    m_sum = np.empty(3)
+    # the ANN's gravity part of the cross-talk depends only on g_mom, updated every rb_every periods
+    x_g = np.empty(N)
+    x_g_left = np.empty(N)
+    _gravity_crosstalk(g_mom, lookup, ann_resid, x_g, x_g_left)
     for step in range(n_steps):
         # ---- 1. sensors
-        thm_meas = np.empty(N)
-        tau_meas = np.empty(N)
-        tau_true = np.empty(N)
-        xt = np.zeros(N)
         for i in range(N):
             thm_meas[i] = math.floor(thm[i] / enc_step[i] + 0.5) * enc_step[i]
-            tau_true[i] = k[i] * (th[i] - thm[i] - kinematic_error(thm[i], kin_err[i], gear[i]))
+            ke0[i] = kinematic_error(thm[i], kin_err[i], gear[i])
+            tau_true[i] = k[i] * (th[i] - thm[i] - ke0[i])
         # ---- 2. rigid-body terms of the plant, every rb_every periods (held in between)
         if step % rb_every == 0:
             mm = mass_matrix_jacobian(th, mass, com, inertia, upper_arm_m, forearm_m)
@@ -196,27 +266,26 @@ def simulate_loop(n_steps, dt, n_sub, rb_every, q0,
             bias, moments = rnea(th, thd, zero4, mass, com, inertia, upper_arm_m, forearm_m, g, f_ext)
             if mode == 1:  # keep the hand force out of the held bias: it is applied fresh every period
                 bias = bias + handle_jacobian(th, upper_arm_m, forearm_m).T @ f_ext
-        th_hat = np.empty(N)
         for i in range(N):
             if i != 2:  # the strain-gauge sensor of Table 4 is J1's, J2's and J4's (sec. 2.1); J3 is tendon-driven
-                x_all, _ = crosstalk(moments[i] + cuff_moments[i], i, lookup)  # cuff loads: zero unless mode 0, arm on
-                x_g, phi_g = crosstalk(g_mom[i], i, lookup)
+                for a in range(3):  # cuff loads: zero unless mode 0, arm on
+                    m_sum[a] = moments[i, a] + cuff_moments[i, a]
+                x_all, _ = crosstalk(m_sum, i, lookup)
                 # the ANN removes the gravity part it was trained on, leaving sqrt(1 - R^2) of it
-                xt[i] = x_all - x_g + ann_resid * x_g * math.cos(2.0 * phi_g)
+                xt[i] = x_all - x_g[i] + x_g_left[i]
             tau_meas[i] = tau_true[i] + xt[i] + torque_noise[step, i]
-            th_hat[i] = thm_meas[i] + tau_meas[i] / k[i]
         # model terms at the motor angles D theta_m (eqs. 26, 30) and the gravity moments the ANN compensates
         if step % rb_every == 0:
             g_hat, g_mom = rnea(thm_meas, zero4, zero4, mass, com, inertia, upper_arm_m, forearm_m, g, zero3)
+            _gravity_crosstalk(g_mom, lookup, ann_resid, x_g, x_g_left)
         # ---- 3. observers
-        tau_g_ex = np.empty(N)
         for i in range(N):
             tau_g_ex[i] = tau_meas[i] + g_hat[i]
             # acceleration observer, eq. 21 pseudo-measurement
             net = u_prev[i] + g_hat[i] + tau_meas[i]
             a_meas = 0.0 if abs(net) < tau_a[i] else (net - bm[i] * acc[i, 1]) / im[i]
-            pr = np.zeros(3)
             for a in range(3):
+                pr[a] = 0.0
                 for b in range(3):
                     pr[a] += acc_ad[i, a, b] * acc[i, b]
             r0 = thm_meas[i] - pr[0]
@@ -224,7 +293,6 @@ def simulate_loop(n_steps, dt, n_sub, rb_every, q0,
             for j in range(3):
                 acc[i, j] = pr[j] + acc_gain[i, j, 0] * r0 + acc_gain[i, j, 1] * r1
             if controller == 0 and i != 2:
-                pk = np.empty(6)
                 for a in range(6):
                     v = kal_bd[i, a] * u_prev[i]
                     for b in range(6):
@@ -238,10 +306,12 @@ def simulate_loop(n_steps, dt, n_sub, rb_every, q0,
             tau_dot_f[i] += beta_deriv * (d_raw - tau_dot_f[i])
             tau_prev[i] = tau_g_ex[i]
         # ---- 4. control
-        tau_des = np.zeros(N)
+        for i in range(N):
+            tau_des[i] = 0.0
+            tau_des_dot[i] = 0.0
+        for a in range(3):
+            f_des[a] = 0.0
         if controller == 0 and alpha > 0.0 and (step % rb_every == 0 or first):
-            vel = np.empty(N)
-            acl = np.empty(N)
             for i in range(N):
                 vel[i] = acc[i, 1]
                 acl[i] = acc[i, 2]
@@ -250,8 +320,6 @@ def simulate_loop(n_steps, dt, n_sub, rb_every, q0,
             for i in range(N):
                 if i != 2:
                     tau_des[i] = -alpha * tau_dyn[i]
-        f_des = np.zeros(3)
-        tau_des_dot = np.zeros(N)
         if wall_on:
             # the wall is rendered from the motor encoders (collocated with the motor torque, as eq. 30 uses D theta_m)
             _, _, x_hat = frames(thm_meas, upper_arm_m, forearm_m)
@@ -275,7 +343,6 @@ def simulate_loop(n_steps, dt, n_sub, rb_every, q0,
             for i in range(N):
                 tau_des[i] += tw[i]
                 tau_des_dot[i] = tw_dot[i]
-        tau_m = np.empty(N)
         for i in range(N):
             if i == 2:
                 u = -tau_des[i] + kp[i] * (tau_g_ex[i] - tau_des[i]) + kd[i] * (tau_dot_f[i] - tau_des_dot[i])
@@ -291,8 +358,8 @@ def simulate_loop(n_steps, dt, n_sub, rb_every, q0,
                 tau_m[i] = 0.0
             u_prev[i] = tau_m[i] - g_hat[i]
         # ---- 5. the user
-        tau_h = np.zeros(N)
         if mode == 0:
+            tau_h = tau_h_joint  # every element written below
             q_self = qh if arm_on else th
             qd_self = qhd if arm_on else thd
             for i in range(N):
@@ -315,19 +382,19 @@ def simulate_loop(n_steps, dt, n_sub, rb_every, q0,
         if mode == 0 and arm_on:
             # the cuffs' soft tissue (a few Hz against the segments' masses) changes little within a period:
             # their torques are evaluated once per period and held over the substeps, like C and G
-            tau_cuff, tau_on_arm, cuff_moments = cuff_torques(th, thd, qh, qhd, arm_pt, grip_pt, k_arm, b_arm, k_gc,
-                                                              b_gc, upper_arm_m, forearm_m, shoulder_offset)
+            cuff_torques_into(th, thd, qh, qhd, arm_pt, grip_pt, k_arm, b_arm, k_gc, b_gc, upper_arm_m, forearm_m,
+                              shoulder_offset, tau_cuff, tau_on_arm, cuff_moments)
             for i in range(N):
                 tau_h[i] = tau_cuff[i]
-        for _ in range(n_sub):
+        for sub in range(n_sub):
             for i in range(N):
                 s_k = 1.0 + kinematic_error_slope(thm[i], kin_err[i], gear[i])
-                ts = k[i] * (th[i] - thm[i] - kinematic_error(thm[i], kin_err[i], gear[i])) + c[i] * (thd[i] - s_k * thmd[i])
+                e_k = ke0[i] if sub == 0 else kinematic_error(thm[i], kin_err[i], gear[i])
+                ts = k[i] * (th[i] - thm[i] - e_k) + c[i] * (thd[i] - s_k * thmd[i])
                 fr = tau_a[i] * math.tanh(thmd[i] / w_fric[i]) + bm[i] * thmd[i]
                 thmd[i] += h * (tau_m[i] + s_k * ts - fr) / im[i]
                 rhs[i] = tau_h[i] - ts - bias[i]
             if mode == 0 and arm_on:
-                rhs_h = np.empty(N)
                 for i in range(N):
                     rhs_h[i] = tau_mus[i] + tau_on_arm[i] - bias_h[i]
                 for i in range(N):
