@@ -59,7 +59,7 @@ def pack_arm_params(human: dict) -> np.ndarray:
     return np.array([values[k] for k in ARM_KEYS], dtype=float)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def endpoint_inertia_nb(x_m, y_m, arm_p):
     """Lambda = J^-T M J^-1 (Hogan 1985) of the arm with the hand at (x_m, y_m): (Lambda_xx, Lambda_xy, Lambda_yy).
 

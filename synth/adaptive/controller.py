@@ -293,7 +293,7 @@ def update_heights(heights_n_per_m: np.ndarray, g: np.ndarray, error_m: np.ndarr
 
 # ------------------------------------------------------------------------------------------ numba kernels
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rbf_activations_nb(x_m, y_m, centers_m, width_m, normalising_gain_m2, g_out):
     """Compiled eq. 5 at one position, written into ``g_out`` (shape (P,))."""
     peak = normalising_gain_m2 / (2.0 * math.pi * width_m * width_m)
@@ -304,7 +304,7 @@ def rbf_activations_nb(x_m, y_m, centers_m, width_m, normalising_gain_m2, g_out)
         g_out[i] = peak * math.exp(-(dx * dx + dy * dy) * inv)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def controller_step_nb(pos_m, vel_m_per_s, ref_m, ref_vel_m_per_s, heights, centers_m, width_m,
                        normalising_gain_m2, tau_s, k_n_per_m2_s, damping_factor, mass_kg, dt_s, gg_floor,
                        a_min, g_work, kp_out, force_out):
@@ -324,18 +324,26 @@ def controller_step_nb(pos_m, vel_m_per_s, ref_m, ref_vel_m_per_s, heights, cent
     kp_out, force_out : ndarray, shape (N,)
         k_p(x, t) (eq. 13, with a[k]) and f_c (eq. 8) on return.
     """
-    rbf_activations_nb(pos_m[0], pos_m[1], centers_m, width_m, normalising_gain_m2, g_work)
-    n_axes = heights.shape[0]
+    # eq. 5 at the hand, with g . g and k_p of both axes (eq. 13) summed in the same pass: three
+    # independent sums, each in index order as one sum after the other would add them (same values)
     n_rbf = heights.shape[1]
+    peak = normalising_gain_m2 / (2.0 * math.pi * width_m * width_m)
+    inv = 0.5 / (width_m * width_m)
     gg = 0.0
+    kp0 = 0.0
+    kp1 = 0.0
     for i in range(n_rbf):
-        gg += g_work[i] * g_work[i]
+        dx = pos_m[0] - centers_m[i, 0]
+        dy = pos_m[1] - centers_m[i, 1]
+        gi = peak * math.exp(-(dx * dx + dy * dy) * inv)
+        g_work[i] = gi
+        gg += gi * gi
+        kp0 += gi * heights[0, i]
+        kp1 += gi * heights[1, i]
     if gg < gg_floor:
         gg = gg_floor
-    for n in range(n_axes):
-        kp = 0.0
-        for i in range(n_rbf):
-            kp += g_work[i] * heights[n, i]
+    for n in range(2):
+        kp = kp0 if n == 0 else kp1
         kd = 2.0 * damping_factor * math.sqrt(mass_kg[n] * max(kp, 0.0))
         err = ref_m[n] - pos_m[n]
         kp_out[n] = kp

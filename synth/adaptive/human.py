@@ -132,7 +132,7 @@ def severity(hand_m: np.ndarray, direction: np.ndarray, start_m: np.ndarray, rea
     return hp[_SPLACE] * reach + hp[_SDIR] * np.maximum(0.0, np.asarray(direction) @ e)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _severity_nb(x, y, ux, uy, start_m, reach_length_m, hp):
     reach = ((x - start_m[0]) * hp[_EX] + (y - start_m[1]) * hp[_EY]) / reach_length_m
     reach = min(max(reach, 0.0), 1.0)
@@ -140,7 +140,7 @@ def _severity_nb(x, y, ux, uy, start_m, reach_length_m, hp):
     return hp[_SPLACE] * reach + hp[_SDIR] * along, reach
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _target_shift_nb(aim_hist, kd, axis, seen_v, horizon_s, dt_s, w):
     """Predicted displacement of what is followed over ``horizon_s`` from what was seen at sample ``kd``:
     the seen velocity extrapolated, blended with weight ``w`` (``path_anticipation``) with the path itself
@@ -152,7 +152,7 @@ def _target_shift_nb(aim_hist, kd, axis, seen_v, horizon_s, dt_s, w):
     return lin + w * ((aim_hist[j, axis] - aim_hist[kd, axis]) - lin)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def human_step_nb(k, t_s, hs, hp, pos_m, vel_m_per_s, aim_hist, aim_vel_hist, pos_hist, delay_n, felt_force_n,
                   fatigue, start_m, reach_length_m, workspace_m, dt_s, normals, uniforms, force_out):
     """One control period of the human model; updates state ``hs`` in place, writes ``force_out``.

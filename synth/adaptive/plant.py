@@ -61,7 +61,7 @@ def quantise_encoder(x_m: np.ndarray, resolution_m: float) -> np.ndarray:
     return np.round(np.asarray(x_m) / resolution_m) * resolution_m
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def plant_step_nb(pos_m, vel_m_per_s, force_n, plant_p):
     """Advance both axes by one control period under constant ``force_n`` (motor + human), in place.
 

@@ -78,7 +78,7 @@ class TrainingResult:
     final_human_state: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heights0, centers_m, width_m,
                     normalising_gain_m2, tau_s, k_gain, damping_factor, ctrl_mass_kg, gg_floor, a_min, plant_p, hp,
                     human_state0, fatigue, normals, uniforms, start_m, reach_length_m, map_every):
