@@ -60,19 +60,22 @@ def pack_arm_params(human: dict) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def endpoint_inertia_nb(x_m, y_m, arm_p):
+def endpoint_inertia_nb(x_m, y_m, arm_p, first=0):
     """Lambda = J^-T M J^-1 (Hogan 1985) of the arm with the hand at (x_m, y_m): (Lambda_xx, Lambda_xy, Lambda_yy).
 
     Beyond the reach of the links (or closer than ``max_cos_elbow`` allows) the elbow stays at its
-    limit: the patient leans the trunk rather than lock the elbow straight.
+    limit: the patient leans the trunk rather than lock the elbow straight. ``arm_p`` holds
+    :data:`ARM_KEYS` from index ``first`` on (the plant's parameter vector holds them after its own).
     """
-    l1, l2, m1, m2, c1, c2, i1, i2 = arm_p[0], arm_p[1], arm_p[2], arm_p[3], arm_p[4], arm_p[5], arm_p[6], arm_p[7]
-    dx = x_m - arm_p[8]
-    dy = y_m - arm_p[9]
+    o = first
+    l1, l2, m1, m2 = arm_p[o], arm_p[o + 1], arm_p[o + 2], arm_p[o + 3]
+    c1, c2, i1, i2 = arm_p[o + 4], arm_p[o + 5], arm_p[o + 6], arm_p[o + 7]
+    dx = x_m - arm_p[o + 8]
+    dy = y_m - arm_p[o + 9]
     r2 = dx * dx + dy * dy
     ce = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
-    ce = min(max(ce, -arm_p[11]), arm_p[11])
-    q2 = arm_p[10] * math.acos(ce)  # right arm (+1): elbow lateral, to the right of the shoulder-hand line
+    ce = min(max(ce, -arm_p[o + 11]), arm_p[o + 11])
+    q2 = arm_p[o + 10] * math.acos(ce)  # right arm (+1): elbow lateral, to the right of the shoulder-hand line
     q1 = math.atan2(dy, dx) - math.atan2(l2 * math.sin(q2), l1 + l2 * ce)
     m11 = i1 + i2 + m1 * c1 * c1 + m2 * (l1 * l1 + c2 * c2 + 2.0 * l1 * c2 * ce)
     m12 = i2 + m2 * (c2 * c2 + l1 * c2 * ce)

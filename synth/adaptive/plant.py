@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit
 
-from synth.adaptive.arm import N_ARM, endpoint_inertia_nb, pack_arm_params
+from synth.adaptive.arm import endpoint_inertia_nb, pack_arm_params
 from synth.adaptive.params import load_plant_params
 
 #: Order of the packed plant-parameter vector handed to the compiled loop; the arm's
@@ -79,7 +79,7 @@ def plant_step_nb(pos_m, vel_m_per_s, force_n, plant_p):
     b = plant_p[2]
     fc = plant_p[3]
     vs = plant_p[4]
-    lxx, m12, lyy = endpoint_inertia_nb(pos_m[0], pos_m[1], plant_p[_ARM0:_ARM0 + N_ARM])
+    lxx, m12, lyy = endpoint_inertia_nb(pos_m[0], pos_m[1], plant_p, _ARM0)
     m11 = plant_p[0] + lxx
     m22 = plant_p[1] + lyy
     det = m11 * m22 - m12 * m12

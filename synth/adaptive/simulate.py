@@ -166,6 +166,12 @@ def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heigh
             out_sev, out_map, heights, hs)
 
 
+def _as_tuple(values) -> tuple[float, ...]:
+    """A parameter vector as a tuple of floats: the compiled loop then holds the values as constants
+    (an array could alias the loop's outputs, so every use would be a load; docs/performance.md)."""
+    return tuple(float(v) for v in np.asarray(values, dtype=float))
+
+
 def simulate_training(reference_m: np.ndarray, reference_velocity_m_per_s: np.ndarray, *, motors_on: bool,
                       heights_n_per_m: np.ndarray, config: ControllerConfig, plant_p: np.ndarray, human_p: np.ndarray,
                       fatigue: np.ndarray, normals: np.ndarray, uniforms: np.ndarray, start_m: np.ndarray,
@@ -211,7 +217,8 @@ def simulate_training(reference_m: np.ndarray, reference_velocity_m_per_s: np.nd
     fn = run_training_nb if compiled else run_training_nb.py_func
     out = fn(ref, ref_v, aim, aim_v, bool(motors_on), np.array(heights_n_per_m, dtype=float), config.centers_m,
              config.width_m, config.normalising_gain_m2, config.tau_s, config.k_n_per_m2_s, config.damping_factor,
-             np.asarray(config.mass_kg, dtype=float), config.gg_floor, config.a_min_n_per_m, plant_p, human_p, hs0,
+             np.asarray(config.mass_kg, dtype=float), config.gg_floor, config.a_min_n_per_m, _as_tuple(plant_p),
+             _as_tuple(human_p), hs0,
              np.ascontiguousarray(fatigue, dtype=float), normals, uniforms, np.asarray(start_m, dtype=float),
              float(reach_length_m), map_every)
     (q, pos, vel, cmd, fc, kp, xint, fh, att, lapse, sm, sev, amap, a_end, hs_end) = out
