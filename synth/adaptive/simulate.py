@@ -110,6 +110,13 @@ def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heigh
     fc = np.empty(2)
     fh = np.empty(2)
     ftot = np.empty(2)
+    # this period's rows of the inputs, copied element by element into arrays held by the loop: a row
+    # view (``reference_m[k]``) is a new array each period, whose reference counting (atomic operations
+    # in numba's runtime) cost more than the copies (docs/performance.md); same values
+    ref_k = np.empty(2)
+    ref_vel_k = np.empty(2)
+    normals_k = np.empty(normals.shape[1])
+    uniforms_k = np.empty(uniforms.shape[1])
 
     out_q = np.empty((n, 2))
     out_pos = np.empty((n, 2))
@@ -139,7 +146,10 @@ def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heigh
             for a in range(2):    # assignment, whose shape-check message numba compiles for seconds)
                 for i in range(n_rbf):
                     out_map[k // map_every, a, i] = heights[a, i]
-        controller_step_nb(q, v_est, reference_m[k], reference_vel[k], heights, centers_m, width_m,
+        for a in range(2):
+            ref_k[a] = reference_m[k, a]
+            ref_vel_k[a] = reference_vel[k, a]
+        controller_step_nb(q, v_est, ref_k, ref_vel_k, heights, centers_m, width_m,
                            normalising_gain_m2, tau_s, k_gain, damping_factor, ctrl_mass_kg, dt, gg_floor, a_min, g, kp, fc)
         felt = 0.0
         for a in range(2):
@@ -151,8 +161,12 @@ def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heigh
             out_kp[k, a] = kp[a]
             felt += cmd * cmd
         felt = math.sqrt(felt)
+        for i in range(normals_k.size):
+            normals_k[i] = normals[k, i]
+        for i in range(uniforms_k.size):
+            uniforms_k[i] = uniforms[k, i]
         human_step_nb(k, t, hs, hp, pos, vel, aim_m, aim_vel, out_pos, delay_n, felt, fatigue[k], start_m,
-                      reach_length_m, workspace, dt, normals[k], uniforms[k], fh)
+                      reach_length_m, workspace, dt, normals_k, uniforms_k, fh)
         for a in range(2):
             out_xint[k, a] = hs[a]
             out_fh[k, a] = fh[a]
