@@ -89,9 +89,6 @@ def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heigh
     res = plant_p[6]
     alpha_v = plant_p[7]
     flim = plant_p[5]
-    workspace = np.empty(2)
-    workspace[0] = plant_p[8]
-    workspace[1] = plant_p[9]
     delay_n = int(round(hp[_DELAY_INDEX] / dt))
 
     heights = heights0.copy()
@@ -110,13 +107,15 @@ def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heigh
     fc = np.empty(2)
     fh = np.empty(2)
     ftot = np.empty(2)
-    # this period's rows of the inputs, copied element by element into arrays held by the loop: a row
-    # view (``reference_m[k]``) is a new array each period, whose reference counting (atomic operations
-    # in numba's runtime) cost more than the copies (docs/performance.md); same values
+    # this period's rows of the inputs, copied element by element into arrays held by the loop (the
+    # reference) or tuples (the human model's draws): a row view (``reference_m[k]``) is a new array each
+    # period, whose reference counting (atomic operations in numba's runtime) cost more than the copies;
+    # the start and the workspace reach the human model as tuples too, since it counts its array
+    # arguments up and down every period (docs/performance.md); same values
     ref_k = np.empty(2)
     ref_vel_k = np.empty(2)
-    normals_k = np.empty(normals.shape[1])
-    uniforms_k = np.empty(uniforms.shape[1])
+    start_t = (start_m[0], start_m[1])
+    workspace_t = (plant_p[8], plant_p[9])
 
     out_q = np.empty((n, 2))
     out_pos = np.empty((n, 2))
@@ -161,12 +160,11 @@ def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heigh
             out_kp[k, a] = kp[a]
             felt += cmd * cmd
         felt = math.sqrt(felt)
-        for i in range(normals_k.size):
-            normals_k[i] = normals[k, i]
-        for i in range(uniforms_k.size):
-            uniforms_k[i] = uniforms[k, i]
-        human_step_nb(k, t, hs, hp, pos, vel, aim_m, aim_vel, out_pos, delay_n, felt, fatigue[k], start_m,
-                      reach_length_m, workspace, dt, normals_k, uniforms_k, fh)
+        normals_k = (normals[k, 0], normals[k, 1], normals[k, 2], normals[k, 3], normals[k, 4], normals[k, 5],
+                     normals[k, 6])
+        uniforms_k = (uniforms[k, 0], uniforms[k, 1], uniforms[k, 2], uniforms[k, 3])
+        human_step_nb(k, t, hs, hp, pos, vel, aim_m, aim_vel, out_pos, delay_n, felt, fatigue[k], start_t,
+                      reach_length_m, workspace_t, dt, normals_k, uniforms_k, fh)
         for a in range(2):
             out_xint[k, a] = hs[a]
             out_fh[k, a] = fh[a]
