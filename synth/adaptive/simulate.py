@@ -78,7 +78,7 @@ class TrainingResult:
     final_human_state: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heights0, centers_m, width_m,
                     normalising_gain_m2, tau_s, k_gain, damping_factor, ctrl_mass_kg, gg_floor, a_min, plant_p, hp,
                     human_state0, fatigue, normals, uniforms, start_m, reach_length_m, map_every):
@@ -89,9 +89,6 @@ def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heigh
     res = plant_p[6]
     alpha_v = plant_p[7]
     flim = plant_p[5]
-    workspace = np.empty(2)
-    workspace[0] = plant_p[8]
-    workspace[1] = plant_p[9]
     delay_n = int(round(hp[_DELAY_INDEX] / dt))
 
     heights = heights0.copy()
@@ -110,6 +107,15 @@ def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heigh
     fc = np.empty(2)
     fh = np.empty(2)
     ftot = np.empty(2)
+    # this period's rows of the inputs, copied element by element into arrays held by the loop (the
+    # reference) or tuples (the human model's draws): a row view (``reference_m[k]``) is a new array each
+    # period, whose reference counting (atomic operations in numba's runtime) cost more than the copies;
+    # the start and the workspace reach the human model as tuples too, since it counts its array
+    # arguments up and down every period (docs/performance.md); same values
+    ref_k = np.empty(2)
+    ref_vel_k = np.empty(2)
+    start_t = (start_m[0], start_m[1])
+    workspace_t = (plant_p[8], plant_p[9])
 
     out_q = np.empty((n, 2))
     out_pos = np.empty((n, 2))
@@ -139,7 +145,10 @@ def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heigh
             for a in range(2):    # assignment, whose shape-check message numba compiles for seconds)
                 for i in range(n_rbf):
                     out_map[k // map_every, a, i] = heights[a, i]
-        controller_step_nb(q, v_est, reference_m[k], reference_vel[k], heights, centers_m, width_m,
+        for a in range(2):
+            ref_k[a] = reference_m[k, a]
+            ref_vel_k[a] = reference_vel[k, a]
+        controller_step_nb(q, v_est, ref_k, ref_vel_k, heights, centers_m, width_m,
                            normalising_gain_m2, tau_s, k_gain, damping_factor, ctrl_mass_kg, dt, gg_floor, a_min, g, kp, fc)
         felt = 0.0
         for a in range(2):
@@ -151,8 +160,11 @@ def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heigh
             out_kp[k, a] = kp[a]
             felt += cmd * cmd
         felt = math.sqrt(felt)
-        human_step_nb(k, t, hs, hp, pos, vel, aim_m, aim_vel, out_pos, delay_n, felt, fatigue[k], start_m,
-                      reach_length_m, workspace, dt, normals[k], uniforms[k], fh)
+        normals_k = (normals[k, 0], normals[k, 1], normals[k, 2], normals[k, 3], normals[k, 4], normals[k, 5],
+                     normals[k, 6])
+        uniforms_k = (uniforms[k, 0], uniforms[k, 1], uniforms[k, 2], uniforms[k, 3])
+        human_step_nb(k, t, hs, hp, pos, vel, aim_m, aim_vel, out_pos, delay_n, felt, fatigue[k], start_t,
+                      reach_length_m, workspace_t, dt, normals_k, uniforms_k, fh)
         for a in range(2):
             out_xint[k, a] = hs[a]
             out_fh[k, a] = fh[a]
@@ -164,6 +176,12 @@ def run_training_nb(reference_m, reference_vel, aim_m, aim_vel, motors_on, heigh
         plant_step_nb(pos, vel, ftot, plant_p)
     return (out_q, out_pos, out_vel, out_cmd, out_fc, out_kp, out_xint, out_fh, out_att, out_lapse, out_sm,
             out_sev, out_map, heights, hs)
+
+
+def _as_tuple(values) -> tuple[float, ...]:
+    """A parameter vector as a tuple of floats: the compiled loop then holds the values as constants
+    (an array could alias the loop's outputs, so every use would be a load; docs/performance.md)."""
+    return tuple(float(v) for v in np.asarray(values, dtype=float))
 
 
 def simulate_training(reference_m: np.ndarray, reference_velocity_m_per_s: np.ndarray, *, motors_on: bool,
@@ -211,7 +229,8 @@ def simulate_training(reference_m: np.ndarray, reference_velocity_m_per_s: np.nd
     fn = run_training_nb if compiled else run_training_nb.py_func
     out = fn(ref, ref_v, aim, aim_v, bool(motors_on), np.array(heights_n_per_m, dtype=float), config.centers_m,
              config.width_m, config.normalising_gain_m2, config.tau_s, config.k_n_per_m2_s, config.damping_factor,
-             np.asarray(config.mass_kg, dtype=float), config.gg_floor, config.a_min_n_per_m, plant_p, human_p, hs0,
+             np.asarray(config.mass_kg, dtype=float), config.gg_floor, config.a_min_n_per_m, _as_tuple(plant_p),
+             _as_tuple(human_p), hs0,
              np.ascontiguousarray(fatigue, dtype=float), normals, uniforms, np.asarray(start_m, dtype=float),
              float(reach_length_m), map_every)
     (q, pos, vel, cmd, fc, kp, xint, fh, att, lapse, sm, sev, amap, a_end, hs_end) = out
