@@ -80,20 +80,20 @@ def _mm(a, b):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _cross_s(a0, a1, a2, b0, b1, b2):
+def cross_s(a0, a1, a2, b0, b1, b2):
     """The cross product ``a x b`` on scalars (no allocation)."""
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _mv_s(r, v0, v1, v2):
+def mv_s(r, v0, v1, v2):
     """:func:`_mv` on scalars."""
     return (r[0, 0] * v0 + r[0, 1] * v1 + r[0, 2] * v2, r[1, 0] * v0 + r[1, 1] * v1 + r[1, 2] * v2,
             r[2, 0] * v0 + r[2, 1] * v1 + r[2, 2] * v2)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _mtv_s(r, v0, v1, v2):
+def mtv_s(r, v0, v1, v2):
     """``r^T v`` on scalars (no allocation)."""
     return (r[0, 0] * v0 + r[1, 0] * v1 + r[2, 0] * v2, r[0, 1] * v0 + r[1, 1] * v1 + r[2, 1] * v2,
             r[0, 2] * v0 + r[1, 2] * v1 + r[2, 2] * v2)
@@ -138,22 +138,22 @@ def rnea(q, qd, qdd, mass, com, inertia, upper_arm_m, forearm_m, g, f_ee):
         ri = rots[i]
         _rot_into(ri, AXES[i], q[i])
         o0, o1, o2 = 0.0, 0.0, (-upper_arm_m if i == 3 else 0.0)  # joint_origins
-        c0, c1, c2 = _cross_s(dw0, dw1, dw2, o0, o1, o2)
-        e0, e1, e2 = _cross_s(w0, w1, w2, o0, o1, o2)
-        d0, d1, d2 = _cross_s(w0, w1, w2, e0, e1, e2)
-        a00, a01, a02 = _mtv_s(ri, a00 + c0 + d0, a01 + c1 + d1, a02 + c2 + d2)
-        p0, p1, p2 = _mtv_s(ri, w0, w1, w2)
+        c0, c1, c2 = cross_s(dw0, dw1, dw2, o0, o1, o2)
+        e0, e1, e2 = cross_s(w0, w1, w2, o0, o1, o2)
+        d0, d1, d2 = cross_s(w0, w1, w2, e0, e1, e2)
+        a00, a01, a02 = mtv_s(ri, a00 + c0 + d0, a01 + c1 + d1, a02 + c2 + d2)
+        p0, p1, p2 = mtv_s(ri, w0, w1, w2)
         w0, w1, w2 = p0 + qd[i] * ax0, p1 + qd[i] * ax1, p2 + qd[i] * ax2
-        m0, m1, m2 = _mtv_s(ri, dw0, dw1, dw2)
-        x0, x1, x2 = _cross_s(p0, p1, p2, ax0, ax1, ax2)
+        m0, m1, m2 = mtv_s(ri, dw0, dw1, dw2)
+        x0, x1, x2 = cross_s(p0, p1, p2, ax0, ax1, ax2)
         dw0, dw1, dw2 = m0 + qdd[i] * ax0 + qd[i] * x0, m1 + qdd[i] * ax1 + qd[i] * x1, m2 + qdd[i] * ax2 + qd[i] * x2
-        c0, c1, c2 = _cross_s(dw0, dw1, dw2, com[i, 0], com[i, 1], com[i, 2])
-        e0, e1, e2 = _cross_s(w0, w1, w2, com[i, 0], com[i, 1], com[i, 2])
-        d0, d1, d2 = _cross_s(w0, w1, w2, e0, e1, e2)
+        c0, c1, c2 = cross_s(dw0, dw1, dw2, com[i, 0], com[i, 1], com[i, 2])
+        e0, e1, e2 = cross_s(w0, w1, w2, com[i, 0], com[i, 1], com[i, 2])
+        d0, d1, d2 = cross_s(w0, w1, w2, e0, e1, e2)
         forces[i, 0], forces[i, 1], forces[i, 2] = mass[i] * (a00 + c0 + d0), mass[i] * (a01 + c1 + d1), \
             mass[i] * (a02 + c2 + d2)
         iw0, iw1, iw2 = inertia[i, 0] * w0, inertia[i, 1] * w1, inertia[i, 2] * w2
-        x0, x1, x2 = _cross_s(w0, w1, w2, iw0, iw1, iw2)
+        x0, x1, x2 = cross_s(w0, w1, w2, iw0, iw1, iw2)
         torques[i, 0], torques[i, 1], torques[i, 2] = inertia[i, 0] * dw0 + x0, inertia[i, 1] * dw1 + x1, \
             inertia[i, 2] * dw2 + x2
     r_world = np.eye(3)
@@ -161,19 +161,19 @@ def rnea(q, qd, qdd, mass, com, inertia, upper_arm_m, forearm_m, g, f_ee):
         r_world = _mm(r_world, rots[i])
     # external force at the handle, expressed in link-4 frame (reaction on the chain: -f_ee is what
     # the chain must supply, so it enters as the force the link exerts on the environment)
-    f0, f1, f2 = _mtv_s(r_world, f_ee[0], f_ee[1], f_ee[2])
+    f0, f1, f2 = mtv_s(r_world, f_ee[0], f_ee[1], f_ee[2])
     f0, f1, f2 = -f0, -f1, -f2
-    n0, n1, n2 = _cross_s(0.0, 0.0, -forearm_m, f0, f1, f2)
+    n0, n1, n2 = cross_s(0.0, 0.0, -forearm_m, f0, f1, f2)
     tau = np.empty(N_JOINTS)
     moment = np.empty((N_JOINTS, 3))
     eye = np.eye(3)
     for i in range(N_JOINTS - 1, -1, -1):
         r_next = eye if i == N_JOINTS - 1 else rots[i + 1]
-        h0, h1, h2 = _mv_s(r_next, f0, f1, f2)
-        g0, g1, g2 = _mv_s(r_next, n0, n1, n2)
-        c0, c1, c2 = _cross_s(com[i, 0], com[i, 1], com[i, 2], forces[i, 0], forces[i, 1], forces[i, 2])
+        h0, h1, h2 = mv_s(r_next, f0, f1, f2)
+        g0, g1, g2 = mv_s(r_next, n0, n1, n2)
+        c0, c1, c2 = cross_s(com[i, 0], com[i, 1], com[i, 2], forces[i, 0], forces[i, 1], forces[i, 2])
         o2 = -upper_arm_m if i + 1 == 3 else 0.0  # org_next: joint_origins[i + 1], zero past the last joint
-        e0, e1, e2 = _cross_s(0.0, 0.0, o2, h0, h1, h2)
+        e0, e1, e2 = cross_s(0.0, 0.0, o2, h0, h1, h2)
         n0, n1, n2 = torques[i, 0] + g0 + c0 + e0, torques[i, 1] + g1 + c1 + e1, torques[i, 2] + g2 + c2 + e2
         tau[i] = n0 * AXES[i, 0] + n1 * AXES[i, 1] + n2 * AXES[i, 2]
         moment[i, 0], moment[i, 1], moment[i, 2] = n0, n1, n2
@@ -225,12 +225,12 @@ def frames(q, upper_arm_m, forearm_m):
     p0 = p1 = p2 = 0.0
     for i in range(N_JOINTS):
         r = eye if i == 0 else rots[i - 1]
-        m0, m1, m2 = _mv_s(r, 0.0, 0.0, -upper_arm_m if i == 3 else 0.0)  # joint_origins
+        m0, m1, m2 = mv_s(r, 0.0, 0.0, -upper_arm_m if i == 3 else 0.0)  # joint_origins
         p0, p1, p2 = p0 + m0, p1 + m1, p2 + m2
         _rot_into(ri, AXES[i], q[i])
         _mm_into(rots[i], r, ri)
         origins[i, 0], origins[i, 1], origins[i, 2] = p0, p1, p2
-    m0, m1, m2 = _mv_s(rots[N_JOINTS - 1], 0.0, 0.0, -forearm_m)
+    m0, m1, m2 = mv_s(rots[N_JOINTS - 1], 0.0, 0.0, -forearm_m)
     return rots, origins, np.array([p0 + m0, p1 + m1, p2 + m2])
 
 
@@ -240,8 +240,8 @@ def handle_jacobian(q, upper_arm_m, forearm_m):
     rots, origins, p_ee = frames(q, upper_arm_m, forearm_m)
     jac = np.empty((3, N_JOINTS))
     for j in range(N_JOINTS):
-        z0, z1, z2 = _mv_s(rots[j], AXES[j, 0], AXES[j, 1], AXES[j, 2])
-        jac[0, j], jac[1, j], jac[2, j] = _cross_s(z0, z1, z2, p_ee[0] - origins[j, 0], p_ee[1] - origins[j, 1],
+        z0, z1, z2 = mv_s(rots[j], AXES[j, 0], AXES[j, 1], AXES[j, 2])
+        jac[0, j], jac[1, j], jac[2, j] = cross_s(z0, z1, z2, p_ee[0] - origins[j, 0], p_ee[1] - origins[j, 1],
                                                    p_ee[2] - origins[j, 2])
     return jac
 
@@ -263,12 +263,12 @@ def point_jacobian(q, link, local_m, upper_arm_m, forearm_m):
 @numba.njit(cache=True, error_model="numpy")
 def point_jacobian_in_frames(rots, origins, link, local_m):
     """:func:`point_jacobian` from the link rotations and joint origins of :func:`frames`."""
-    m0, m1, m2 = _mv_s(rots[link], local_m[0], local_m[1], local_m[2])
+    m0, m1, m2 = mv_s(rots[link], local_m[0], local_m[1], local_m[2])
     p = np.array([origins[link, 0] + m0, origins[link, 1] + m1, origins[link, 2] + m2])
     jac = np.zeros((3, N_JOINTS))
     for j in range(link + 1):
-        z0, z1, z2 = _mv_s(rots[j], AXES[j, 0], AXES[j, 1], AXES[j, 2])
-        jac[0, j], jac[1, j], jac[2, j] = _cross_s(z0, z1, z2, p[0] - origins[j, 0], p[1] - origins[j, 1],
+        z0, z1, z2 = mv_s(rots[j], AXES[j, 0], AXES[j, 1], AXES[j, 2])
+        jac[0, j], jac[1, j], jac[2, j] = cross_s(z0, z1, z2, p[0] - origins[j, 0], p[1] - origins[j, 1],
                                                    p[2] - origins[j, 2])
     return p, jac
 
@@ -409,7 +409,7 @@ def mass_matrix_jacobian(q, mass, com, inertia, upper_arm_m, forearm_m):
     rots, origins, _ = frames(q, upper_arm_m, forearm_m)
     zs = np.empty((N_JOINTS, 3))  # no slice assignments: numba would compile their error message (seconds)
     for j in range(N_JOINTS):
-        zs[j, 0], zs[j, 1], zs[j, 2] = _mv_s(rots[j], AXES[j, 0], AXES[j, 1], AXES[j, 2])
+        zs[j, 0], zs[j, 1], zs[j, 2] = mv_s(rots[j], AXES[j, 0], AXES[j, 1], AXES[j, 2])
     m = np.zeros((N_JOINTS, N_JOINTS))
     for i in range(N_JOINTS):
         p_c = origins[i] + _mv(rots[i], com[i])
@@ -417,12 +417,12 @@ def mass_matrix_jacobian(q, mass, com, inertia, upper_arm_m, forearm_m):
         jw = np.zeros((3, N_JOINTS))
         for j in range(i + 1):
             d = p_c - origins[j]
-            jv[0, j], jv[1, j], jv[2, j] = _cross_s(zs[j, 0], zs[j, 1], zs[j, 2], d[0], d[1], d[2])
+            jv[0, j], jv[1, j], jv[2, j] = cross_s(zs[j, 0], zs[j, 1], zs[j, 2], d[0], d[1], d[2])
             jw[0, j], jw[1, j], jw[2, j] = zs[j, 0], zs[j, 1], zs[j, 2]
         r = rots[i]
         wl = np.empty((N_JOINTS, 3))
         for a in range(i + 1):
-            wl[a, 0], wl[a, 1], wl[a, 2] = _mtv_s(r, jw[0, a], jw[1, a], jw[2, a])
+            wl[a, 0], wl[a, 1], wl[a, 2] = mtv_s(r, jw[0, a], jw[1, a], jw[2, a])
         for a in range(i + 1):
             for b in range(a, i + 1):
                 v = mass[i] * (jv[0, a] * jv[0, b] + jv[1, a] * jv[1, b] + jv[2, a] * jv[2, b])

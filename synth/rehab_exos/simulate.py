@@ -29,7 +29,7 @@ import numba
 import numpy as np
 
 from synth.rehab_exos.controller import jtfc1, jtfc2, jtfc3, saturate, wall_force_scalar
-from synth.rehab_exos.dynamics import (AXES, _cross_s, _mtv_s, _mv_s, frames, handle_jacobian, mass_matrix_jacobian,
+from synth.rehab_exos.dynamics import (AXES, cross_s, mtv_s, mv_s, frames, handle_jacobian, mass_matrix_jacobian,
                                       rnea)
 from synth.rehab_exos.sensor import crosstalk
 
@@ -97,8 +97,8 @@ def _point_jacobian_into(jac, rots, origins, link, p0, p1, p2):
     (:func:`synth.rehab_exos.dynamics.point_jacobian_in_frames` without allocating)."""
     for j in range(N):
         if j <= link:
-            z0, z1, z2 = _mv_s(rots[j], AXES[j, 0], AXES[j, 1], AXES[j, 2])
-            jac[0, j], jac[1, j], jac[2, j] = _cross_s(z0, z1, z2, p0 - origins[j, 0], p1 - origins[j, 1],
+            z0, z1, z2 = mv_s(rots[j], AXES[j, 0], AXES[j, 1], AXES[j, 2])
+            jac[0, j], jac[1, j], jac[2, j] = cross_s(z0, z1, z2, p0 - origins[j, 0], p1 - origins[j, 1],
                                                        p2 - origins[j, 2])
         else:
             jac[0, j] = jac[1, j] = jac[2, j] = 0.0
@@ -121,9 +121,9 @@ def cuff_torques_into(th, thd, qh, qhd, arm_pt, grip_pt, k_arm, b_arm, k_grip, b
     j_e, j_h, f = np.empty((3, N)), np.empty((3, N)), np.empty(3)
     for link in (2, 3):
         pt, kk, bb = (arm_pt, k_arm, b_arm) if link == 2 else (grip_pt, k_grip, b_grip)
-        m0, m1, m2 = _mv_s(rots_e[link], pt[0], pt[1], pt[2])
+        m0, m1, m2 = mv_s(rots_e[link], pt[0], pt[1], pt[2])
         pe0, pe1, pe2 = org_e[link, 0] + m0, org_e[link, 1] + m1, org_e[link, 2] + m2
-        m0, m1, m2 = _mv_s(rots_h[link], pt[0], pt[1], pt[2])
+        m0, m1, m2 = mv_s(rots_h[link], pt[0], pt[1], pt[2])
         ph0, ph1, ph2 = org_h[link, 0] + m0, org_h[link, 1] + m1, org_h[link, 2] + m2
         _point_jacobian_into(j_e, rots_e, org_e, link, pe0, pe1, pe2)
         _point_jacobian_into(j_h, rots_h, org_h, link, ph0, ph1, ph2)
@@ -138,7 +138,7 @@ def cuff_torques_into(th, thd, qh, qhd, arm_pt, grip_pt, k_arm, b_arm, k_grip, b
             on_arm[j] -= j_h[0, j] * f[0] + j_h[1, j] * f[1] + j_h[2, j] * f[2]
         for i in range(link + 1):
             r0, r1, r2 = pe0 - org_e[i, 0], pe1 - org_e[i, 1], pe2 - org_e[i, 2]
-            m0, m1, m2 = _mtv_s(rots_e[i], r1 * f[2] - r2 * f[1], r2 * f[0] - r0 * f[2], r0 * f[1] - r1 * f[0])
+            m0, m1, m2 = mtv_s(rots_e[i], r1 * f[2] - r2 * f[1], r2 * f[0] - r0 * f[2], r0 * f[1] - r1 * f[0])
             moments[i, 0] -= m0  # no slice assignment: numba would compile its shape-mismatch message
             moments[i, 1] -= m1
             moments[i, 2] -= m2
