@@ -94,5 +94,6 @@ def fig9(fig9_table: pd.DataFrame, paths: dict):
             pos = np.arange(len(JOINT_ORDER)) + (k - 1) * 0.25
             ax.boxplot(data, positions=pos, widths=0.2, manage_ticks=False)
         ax.set_xticks(np.arange(len(JOINT_ORDER)), JOINT_ORDER)
-        ax.set(ylabel="median peak parasitic torque (N m)", title=f"{task}: 22 / 32 / 42 bpm (left to right)")
+        ax.set(xlabel="joint", ylabel="median peak parasitic torque (N m)",
+               title=f"{task}: 22 / 32 / 42 bpm (left to right)")
     return fig
