@@ -261,16 +261,32 @@ def point_jacobian(q, link, local_m, upper_arm_m, forearm_m):
 
 
 @numba.njit(cache=True, error_model="numpy")
+def point_position_s(rots, origins, link, l0, l1, l2):
+    """World position of the point ``(l0, l1, l2)`` of ``link``'s frame, from :func:`frames`' rotations and origins (scalars)."""
+    m0, m1, m2 = mv_s(rots[link], l0, l1, l2)
+    return origins[link, 0] + m0, origins[link, 1] + m1, origins[link, 2] + m2
+
+
+@numba.njit(cache=True, error_model="numpy")
+def point_jacobian_into(jac, rots, origins, link, p0, p1, p2):
+    """Linear Jacobian of the world point ``p`` fixed to ``link`` into ``jac`` (3, 4): column j = z_j x (p - o_j),
+    zero beyond ``link`` (no allocation)."""
+    for j in range(N_JOINTS):
+        if j <= link:
+            z0, z1, z2 = mv_s(rots[j], AXES[j, 0], AXES[j, 1], AXES[j, 2])
+            jac[0, j], jac[1, j], jac[2, j] = cross_s(z0, z1, z2, p0 - origins[j, 0], p1 - origins[j, 1],
+                                                       p2 - origins[j, 2])
+        else:
+            jac[0, j] = jac[1, j] = jac[2, j] = 0.0
+
+
+@numba.njit(cache=True, error_model="numpy")
 def point_jacobian_in_frames(rots, origins, link, local_m):
     """:func:`point_jacobian` from the link rotations and joint origins of :func:`frames`."""
-    m0, m1, m2 = mv_s(rots[link], local_m[0], local_m[1], local_m[2])
-    p = np.array([origins[link, 0] + m0, origins[link, 1] + m1, origins[link, 2] + m2])
-    jac = np.zeros((3, N_JOINTS))
-    for j in range(link + 1):
-        z0, z1, z2 = mv_s(rots[j], AXES[j, 0], AXES[j, 1], AXES[j, 2])
-        jac[0, j], jac[1, j], jac[2, j] = cross_s(z0, z1, z2, p[0] - origins[j, 0], p[1] - origins[j, 1],
-                                                   p[2] - origins[j, 2])
-    return p, jac
+    p0, p1, p2 = point_position_s(rots, origins, link, local_m[0], local_m[1], local_m[2])
+    jac = np.empty((3, N_JOINTS))
+    point_jacobian_into(jac, rots, origins, link, p0, p1, p2)
+    return np.array([p0, p1, p2]), jac
 
 
 @numba.njit(cache=True, error_model="numpy")

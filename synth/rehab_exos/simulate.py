@@ -29,8 +29,8 @@ import numba
 import numpy as np
 
 from synth.rehab_exos.controller import jtfc1, jtfc2, jtfc3, saturate, wall_force_scalar
-from synth.rehab_exos.dynamics import (AXES, cross_s, mtv_s, mv_s, frames, handle_jacobian, mass_matrix_jacobian,
-                                      rnea)
+from synth.rehab_exos.dynamics import (AXES, frames, handle_jacobian, mass_matrix_jacobian, mtv_s, point_jacobian_into,
+                                      point_position_s, rnea)
 from synth.rehab_exos.sensor import crosstalk
 
 N = 4
@@ -92,19 +92,6 @@ def cuff_torques(th, thd, qh, qhd, arm_pt, grip_pt, k_arm, b_arm, k_grip, b_grip
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _point_jacobian_into(jac, rots, origins, link, p0, p1, p2):
-    """Column j = z_j x (p - o_j) of the point ``p`` on ``link`` into ``jac`` (3, 4), zero beyond ``link``
-    (:func:`synth.rehab_exos.dynamics.point_jacobian_in_frames` without allocating)."""
-    for j in range(N):
-        if j <= link:
-            z0, z1, z2 = mv_s(rots[j], AXES[j, 0], AXES[j, 1], AXES[j, 2])
-            jac[0, j], jac[1, j], jac[2, j] = cross_s(z0, z1, z2, p0 - origins[j, 0], p1 - origins[j, 1],
-                                                       p2 - origins[j, 2])
-        else:
-            jac[0, j] = jac[1, j] = jac[2, j] = 0.0
-
-
-@numba.njit(cache=True, error_model="numpy")
 def cuff_torques_into(th, thd, qh, qhd, arm_pt, grip_pt, k_arm, b_arm, k_grip, b_grip, upper_arm_m, forearm_m, offset,
                       on_exo, on_arm, moments):
     """:func:`cuff_torques` written into ``on_exo`` (4,), ``on_arm`` (4,) and ``moments`` (4, 3), on scalars.
@@ -121,12 +108,10 @@ def cuff_torques_into(th, thd, qh, qhd, arm_pt, grip_pt, k_arm, b_arm, k_grip, b
     j_e, j_h, f = np.empty((3, N)), np.empty((3, N)), np.empty(3)
     for link in (2, 3):
         pt, kk, bb = (arm_pt, k_arm, b_arm) if link == 2 else (grip_pt, k_grip, b_grip)
-        m0, m1, m2 = mv_s(rots_e[link], pt[0], pt[1], pt[2])
-        pe0, pe1, pe2 = org_e[link, 0] + m0, org_e[link, 1] + m1, org_e[link, 2] + m2
-        m0, m1, m2 = mv_s(rots_h[link], pt[0], pt[1], pt[2])
-        ph0, ph1, ph2 = org_h[link, 0] + m0, org_h[link, 1] + m1, org_h[link, 2] + m2
-        _point_jacobian_into(j_e, rots_e, org_e, link, pe0, pe1, pe2)
-        _point_jacobian_into(j_h, rots_h, org_h, link, ph0, ph1, ph2)
+        pe0, pe1, pe2 = point_position_s(rots_e, org_e, link, pt[0], pt[1], pt[2])
+        ph0, ph1, ph2 = point_position_s(rots_h, org_h, link, pt[0], pt[1], pt[2])
+        point_jacobian_into(j_e, rots_e, org_e, link, pe0, pe1, pe2)
+        point_jacobian_into(j_h, rots_h, org_h, link, ph0, ph1, ph2)
         for a in range(3):
             v_h = (j_h[a, 0] * qhd[0] + j_h[a, 2] * qhd[2]) + (j_h[a, 1] * qhd[1] + j_h[a, 3] * qhd[3])
             v_e = (j_e[a, 0] * thd[0] + j_e[a, 2] * thd[2]) + (j_e[a, 1] * thd[1] + j_e[a, 3] * thd[3])
